@@ -82,3 +82,30 @@ def write_log(df: pd.DataFrame, path: str | Path) -> None:
     out = df[list(LOG_COLUMNS) + extra]
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     out.to_csv(path, index=False, float_format="%.10g", lineterminator="\n")
+
+#: Standard deviation of the measurement noise that ``--noise`` adds to each
+#: measured output (units of the log): the order of an industrial
+#: thermocouple, Pitot-tube flow meter and NIR moisture sensor.
+MEASUREMENT_NOISE_STD: dict[str, float] = {
+    "T_in": 0.5,
+    "T_out": 0.3,
+    "F_in": 0.3,
+    "X_f": 0.05,
+}
+
+
+def add_measurement_noise(df: pd.DataFrame, seed: int,
+                          std: dict[str, float] = MEASUREMENT_NOISE_STD) -> pd.DataFrame:
+    """Return a copy of ``df`` with seeded Gaussian noise on the measured outputs.
+
+    Parameters
+    ----------
+    df : log-schema DataFrame.
+    seed : seed of ``numpy.random.default_rng``; the same seed gives the same noise.
+    std : standard deviation per column, in the column's units.
+    """
+    rng = np.random.default_rng(seed)
+    out = df.copy()
+    for col, s in std.items():
+        out[col] = out[col] + rng.normal(0.0, s, len(out))
+    return out
