@@ -6,7 +6,9 @@ Sub-commands
               or of the independent PDE plant (``--plant pde``); writes a
               plant-log CSV.
 ``fit``       least-squares fit of model parameters to a plant log.
-``study``     the open-loop study of ``make demo``.
+
+Studies live in ``studies/`` (``python studies/NAME/run.py``); the library
+never imports them.
 
 A user error (bad option value, unknown parameter, bad CSV) prints one line
 ``mdfpyomo: error: ...`` and exits with code 2, without a traceback.
@@ -107,19 +109,6 @@ def _run_simulate(args) -> int:
     return 0
 
 
-def _add_study(sub) -> None:
-    p = sub.add_parser("study", help="run a study and print its table")
-    p.add_argument("name", choices=("open_loop",), help="study to run")
-    p.add_argument("--out", default="results", metavar="DIR", help="output folder")
-    p.set_defaults(func=_run_study)
-
-
-def _run_study(args) -> int:
-    from studies.open_loop.run import main as open_loop_main
-
-    return open_loop_main(["--out", args.out])
-
-
 def _add_fit(sub) -> None:
     try:
         from mdfpyomo.estimation.cli import add_parser
@@ -134,7 +123,6 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_simulate(sub)
     _add_fit(sub)
-    _add_study(sub)
     return parser
 
 

@@ -104,3 +104,19 @@ def piecewise_constant_eqns(b, var, time, name: str, sample_time: float = SAMPLE
         return var[t] == var[e]
 
     b.add_component(name, pyo.Constraint(range(len(pairs)), rule=rule))
+
+
+def assert_units_consistent_dae(block) -> None:
+    """``assert_units_consistent`` for a collocated block.
+
+    pyomo.dae writes its collocation equations (``*_disc_eq``) without the
+    time units, because a ContinuousSet carries none (Pyomo's check_units
+    says as much), so a DerivativeVar in K/s never matches them.  Every
+    other constraint, expression and objective is checked.
+    """
+    from pyomo.util.check_units import assert_units_consistent
+
+    for ctype in (pyo.Constraint, pyo.Expression, pyo.Objective):
+        for comp in block.component_objects(ctype, active=True, descend_into=True):
+            if not comp.local_name.endswith("_disc_eq"):
+                assert_units_consistent(comp)

@@ -1,0 +1,23 @@
+# The two commands of README.md: `make demo` and `make test`.  Both set
+# everything up first (scripts/setup.sh: idempotent, fast when done).
+PY := .venv/bin/python
+
+.PHONY: setup demo test test-slow bench clean
+
+setup:
+	@bash scripts/setup.sh
+
+demo: setup
+	$(PY) studies/open_loop/run.py --out results/open_loop
+
+test: setup
+	.venv/bin/pytest -q
+
+test-slow: setup
+	.venv/bin/pytest -q -m slow
+
+bench: setup
+	$(PY) benchmarks/model_build.py
+
+clean:
+	rm -rf results .pytest_cache

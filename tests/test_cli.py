@@ -1,0 +1,62 @@
+"""The ``mdfpyomo`` command run as a user runs it (a real subprocess)."""
+
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from mdfpyomo.logs import LOG_COLUMNS
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "mdfpyomo.cli", *args],
+                          capture_output=True, text=True, timeout=300)
+
+
+def test_simulate_model_writes_schema_and_set_changes_output(tmp_path):
+    base, low = tmp_path / "base.csv", tmp_path / "low.csv"
+    r = _run("simulate", "--plant", "model", "--duration", "300", "--out", str(base))
+    assert r.returncode == 0, r.stderr
+    r = _run("simulate", "--plant", "model", "--duration", "300", "--set", "K_f=44",
+             "--out", str(low))
+    assert r.returncode == 0, r.stderr
+    a, b = pd.read_csv(base), pd.read_csv(low)
+    assert list(a.columns[:len(LOG_COLUMNS)]) == list(LOG_COLUMNS)
+    assert len(a) == 60
+    # (13): F_in is proportional to K_f
+    assert (b["F_in"] / a["F_in"]).to_numpy() == pytest.approx(44 / 55.0, rel=1e-6)
+    # less air at the same split: less heat, wetter fibre at the end
+    assert b["X_f"].iloc[-1] > a["X_f"].iloc[-1]
+
+
+def test_noise_is_seeded(tmp_path):
+    outs = []
+    for seed in (1, 1, 2):
+        p = tmp_path / f"n{len(outs)}.csv"
+        r = _run("simulate", "--duration", "60", "--noise", "--seed", str(seed), "--out", str(p))
+        assert r.returncode == 0, r.stderr
+        outs.append(p.read_bytes())
+    assert outs[0] == outs[1] and outs[0] != outs[2]
+
+
+@pytest.mark.parametrize("bad,needle", [
+    ("K_x=3", "'K_x'"),
+    ("K_f=abc", "'K_f'"),
+    ("K_f=-2", "'K_f'"),
+    ("gamma1", "NAME=VALUE"),
+])
+def test_bad_set_is_one_line_exit_2(tmp_path, bad, needle):
+    r = _run("simulate", "--duration", "60", "--set", bad, "--out", str(tmp_path / "x.csv"))
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr
+
+
+def test_bad_inputs_file_is_one_line(tmp_path):
+    f = tmp_path / "in.csv"
+    f.write_text("time_s,a_c_cmd,a_f_cmd\n0,50,40\n5,fifty,40\n")
+    r = _run("simulate", "--inputs", str(f), "--out", str(tmp_path / "x.csv"))
+    assert r.returncode == 2
+    assert "row 3" in r.stderr and "a_c_cmd" in r.stderr and str(f) in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
