@@ -1,0 +1,198 @@
+"""One PyNumero NLP kept for the life of a controller, re-solved with new numbers.
+
+Mutable Params are written into the NL file as constants, so changing one
+forces a new NL file and a new NLP (DESIGN.md section 7).  Here the numbers
+that change between solves (initial state, disturbances, set points,
+previous inputs, estimated parameters) are *Vars* that the NLP sees as
+variables whose lower and upper bounds are equal; Ipopt's default
+``fixed_variable_treatment=make_parameter`` takes them out of the problem.
+Each solve only writes those bounds, the primal start and the multipliers
+of the previous solve (dual warm start), and runs Ipopt on a fresh
+``CyIpoptNLP`` wrapper (cheap: no NL file, no AMPL evaluator rebuilt).
+
+Timing of every solve is recorded in :class:`SolveStats`: the wall time of
+the whole call, the time inside Ipopt (including the function evaluations
+it asks for), the iterations, and so the Pyomo-side overhead (reading the
+start point from Pyomo and loading the solution back).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pyomo.environ as pyo
+from pyomo.contrib.pynumero.algorithms.solvers.cyipopt_solver import CyIpoptSolver
+from pyomo.contrib.pynumero.interfaces.cyipopt_interface import CyIpoptNLP
+from pyomo.contrib.pynumero.interfaces.pyomo_nlp import PyomoNLP
+
+from mdfpyomo.solver import ipopt as _check_solver
+
+#: Ipopt status messages counted as success.
+_SUCCESS = (0, 1)  # Solve_Succeeded, Solved_To_Acceptable_Level
+
+
+@dataclass(frozen=True)
+class SolveStats:
+    """What one solve cost and how it ended."""
+
+    success: bool
+    status: int
+    message: str
+    iterations: int
+    wall_s: float
+    ipopt_s: float
+    objective: float
+
+    @property
+    def overhead_s(self) -> float:
+        """Wall time spent outside Ipopt, s."""
+        return self.wall_s - self.ipopt_s
+
+
+class _BoundedNLP(CyIpoptNLP):
+    """CyIpoptNLP whose variable bounds are given, not read from the model."""
+
+    def __init__(self, nlp, x_lb, x_ub, callback):
+        self._xl, self._xu = x_lb, x_ub
+        super().__init__(nlp, intermediate_callback=callback)
+
+    def x_lb(self):
+        return self._xl
+
+    def x_ub(self):
+        return self._xu
+
+
+class KeptNLP:
+    """A Pyomo model compiled once into a PyomoNLP and re-solved many times.
+
+    Parameters
+    ----------
+    model : the Pyomo model (with one active objective).
+    parameters : VarData objects whose values change between solves; they
+        are unfixed here and held by equal bounds at every solve.
+    options : Ipopt options.
+    """
+
+    def __init__(self, model, parameters, options: dict | None = None):
+        _check_solver()
+        self.model = model
+        self.parameters = list(parameters)
+        for v in self.parameters:
+            v.unfix()
+        self.nlp = PyomoNLP(model)
+        self.variables = self.nlp.get_pyomo_variables()
+        self._param_idx = np.asarray(self.nlp.get_primal_indices(self.parameters), dtype=int)
+        self._lb = self.nlp.primals_lb().copy()
+        self._ub = self.nlp.primals_ub().copy()
+        self.options = dict(options or {})
+        self._duals = None  # (mult_g, zl, zu) of the last successful solve
+
+    def primal_indices(self, variables) -> np.ndarray:
+        """Positions of Pyomo VarData objects in the NLP's primal vector."""
+        return np.asarray(self.nlp.get_primal_indices(list(variables)), dtype=int)
+
+    def read_primals(self) -> np.ndarray:
+        """The current values of the model's variables, as the NLP orders them."""
+        return np.array([v.value if v.value is not None else 0.0 for v in self.variables])
+
+    def forget_duals(self) -> None:
+        """Start the next solve without multipliers (after a failure, say)."""
+        self._duals = None
+
+    def solve(self, x0: np.ndarray | None = None, load: bool = True) -> SolveStats:
+        """Solve with the parameters at their current Pyomo values.
+
+        Parameters
+        ----------
+        x0 : primal start; the model's current values by default.
+        load : write the solution back into the Pyomo variables (only on
+            success; on failure the model keeps its start values).
+        """
+        t_start = time.perf_counter()
+        x0 = self.read_primals() if x0 is None else np.asarray(x0, dtype=float)
+        p = x0[self._param_idx]
+        lb, ub = self._lb.copy(), self._ub.copy()
+        lb[self._param_idx] = p
+        ub[self._param_idx] = p
+        # Ipopt insists on a start inside the bounds it was given
+        x0 = np.clip(x0, lb, ub)
+        iters = [0]
+
+        def callback(nlp, alg_mod, iter_count, *args):
+            iters[0] = iter_count
+            return True
+
+        problem = _BoundedNLP(self.nlp, lb, ub, callback)
+        options = dict(self.options)
+        lagrange, zl, zu = None, None, None
+        if self._duals is not None:
+            lagrange, zl, zu = self._duals
+            options.setdefault("warm_start_init_point", "yes")
+            options.setdefault("warm_start_bound_push", 1e-6)
+            options.setdefault("warm_start_mult_bound_push", 1e-6)
+            options.setdefault("mu_init", 1e-4)
+        for k, v in options.items():
+            problem.add_option(k, v)
+        t_ipopt = time.perf_counter()
+        try:
+            x, info = problem.solve(x0, lagrange=lagrange, zl=zl, zu=zu)
+            status, message = int(info["status"]), info["status_msg"]
+        except Exception as exc:  # an evaluation error inside Ipopt is a failed solve
+            x, info, status, message = x0, None, -100, f"{type(exc).__name__}: {exc}"
+        ipopt_s = time.perf_counter() - t_ipopt
+        if isinstance(message, bytes):
+            message = message.decode()
+        success = status in _SUCCESS
+        objective = float("nan")
+        if success:
+            self._duals = (info["mult_g"], info["mult_x_L"], info["mult_x_U"])
+            objective = float(info["obj_val"])
+            if load:
+                self.nlp.set_primals(x)
+                self.nlp.set_duals(info["mult_g"])
+                for v, val in zip(self.variables, x):
+                    v.set_value(float(val), skip_validation=True)
+        else:
+            self._duals = None
+        problem.close()
+        return SolveStats(success=success, status=status, message=str(message),
+                          iterations=iters[0], wall_s=time.perf_counter() - t_start,
+                          ipopt_s=ipopt_s, objective=objective)
+
+
+def value_of(var) -> float:
+    """``pyo.value`` that tolerates an unset Var (returns nan)."""
+    return float("nan") if var.value is None else float(pyo.value(var))
+
+
+def time_shift_map(kept: KeptNLP, time, components, dt: float = 5.0) -> np.ndarray:
+    """Index map that moves a primal vector one sample ahead in time.
+
+    ``x[shift]`` gives every variable of ``components`` (Vars indexed by the
+    ContinuousSet ``time``) at point t the value it had at t + ``dt``; the
+    points of the last sample keep the values of the horizon end.  All
+    other variables map to themselves.
+    """
+    times = list(time)
+    ahead = {}
+    for t in times:
+        k = time.find_nearest_index(t + dt, tolerance=1e-6)
+        ahead[t] = times[k - 1] if k is not None else times[-1]
+    position = {id(v): j for j, v in enumerate(kept.variables)}
+    shift = np.arange(len(kept.variables))
+    for var in components:
+        for t in times:
+            if t in var.index_set():
+                j, j2 = position.get(id(var[t])), position.get(id(var[ahead[t]]))
+                if j is not None and j2 is not None:
+                    shift[j] = j2
+    return shift
+
+
+def time_indexed_vars(block, time) -> list:
+    """The Vars of ``block`` (not its sub-blocks) indexed by ``time``."""
+    return [v for v in block.component_objects(pyo.Var, descend_into=False)
+            if v.is_indexed() and v.index_set() is time]

@@ -1,0 +1,358 @@
+"""The NMPC of the paper's problem (17), built once and re-solved every 5 s.
+
+Problem (17), with sample points t_j = t0 + 5 j, moves k = 0..H_c-1::
+
+    min  sum_{j=0}^{H} [w_X (X_f(t_j) - X_fs)^2 + w_T (T_in(t_j) - T_ins)^2]
+       + sum_{k=0}^{H_c-1} w_u |du(k)|^2 + w_sp |X_fs - X_fR|
+       + w_sum (a_c,s + a_f,s - sum_ref)^2 + w_soft sum_j (s_lo(t_j) + s_hi(t_j))
+    s.t. the dryer block (4)-(16) over [t0, t0 + 5 H]      (mdfpyomo.model)
+         the steady-state block f(x_s, u_s) = 0, y_s = [X_fs, T_ins]
+         160 - s_lo(t_j) <= T_in(t_j) <= 210 + s_hi(t_j),  s >= 0,  j >= 1
+         160 <= T_ins <= 210,   5 <= u(k), u_s <= 100
+         -5 <= du(k) <= 5  (the paper's du^2 <= 5^2), du(k) = u(k) - u(k-1),
+         u(-1) = the last command, and also for the move u_s - u(H_c - 1)
+         u(k) = u_s for k >= H_c
+
+- The L1 offset cost is smooth with two slacks: X_fs - X_fR = s_pos - s_neg.
+- The T_in limits are an exact L1 penalty (``w_soft`` large): the same
+  optimum when they can be met, a solution instead of a failure when a
+  disturbance makes them unreachable for a sample or two.
+- ``w_sum`` is the small regulariser of DESIGN.md section 4: the flaps are
+  nearly collinear (F_in saturates, T_in depends on a_c/a_f only), so
+  without it the resting point u_s is not unique and the flaps drift along
+  the valley.  It is the same for every compared method.
+- The dryer's flap Vars ``a_c[t]``, ``a_f[t]`` are the positions that reach
+  the plant, linked to the decisions by ``applied_eqn``; a compensation
+  method replaces :meth:`NMPC._applied` (windup: chi of (19)-(21)) or adds a
+  cost (deadband penalty (22)-(24)) through :meth:`NMPC._extra_costs`.
+- Measured disturbances and the estimates (X0, gamma1, K_f, K_T) are held
+  at their current values over the horizon and in the steady state.
+
+Speed: the model is compiled once into a :class:`KeptNLP`; every number
+that changes is a Var held by equal bounds.  The start point of each solve
+is the previous optimum shifted by one sample with the warm start (26) on
+the first move, plus the previous multipliers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import pyomo.environ as pyo
+from pyomo.environ import units as u
+
+from mdfpyomo.control.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
+from mdfpyomo.model.discretization import discretize, make_horizon, sample_index, sample_points
+from mdfpyomo.model.dryer import DISTURBANCES, DryerConfig, build_dryer
+from mdfpyomo.model.initialization import apply_values
+from mdfpyomo.model.steady_state import build_steady_state, solve_steady_state, steady_values
+from mdfpyomo.parameters import Parameters, with_overrides
+
+FLAPS = ("a_c", "a_f")
+#: Parameters the MHE estimates and the NMPC takes as given.
+ESTIMATED = ("X0", "gamma1", "K_f", "K_T")
+
+
+@dataclass(frozen=True)
+class NMPCConfig:
+    """Horizons and weights of problem (17) (docs/closed-loop.md justifies them).
+
+    Attributes
+    ----------
+    H : prediction horizon, samples of 5 s.
+    H_c : control horizon, samples.
+    w_X : weight of (X_f - X_fs)^2, 1/%^2.
+    w_T : weight of (T_in - T_ins)^2, 1/K^2.
+    w_u : weight of du^2 per flap, 1/%^2.
+    w_sp : weight of |X_fs - X_fR|, 1/%.
+    w_sum : weight of the flap-sum regulariser, 1/%^2.
+    sum_ref : flap-sum target of the regulariser, %.
+    w_soft : weight of T_in limit violations, 1/K.
+    T_in_min, T_in_max : T_in limits, degC.
+    u_min, u_max : flap limits, %.
+    du_max : largest move per sample, %.
+    warm_start_a : the factor a of the warm start (26) (a > 2).
+    f_s : stiction band used by the warm start (26), %.
+    max_cpu_time : Ipopt's limit per solve, s (the deadline).
+    ipopt : extra Ipopt options.
+    """
+
+    H: int = 60
+    H_c: int = 10
+    w_X: float = 1.0
+    w_T: float = 1e-3
+    w_u: float = 0.02
+    w_sp: float = 200.0
+    w_sum: float = 1e-3
+    sum_ref: float = 90.0
+    w_soft: float = 100.0
+    T_in_min: float = 160.0
+    T_in_max: float = 210.0
+    u_min: float = 5.0
+    u_max: float = 100.0
+    du_max: float = 5.0
+    warm_start_a: float = 2.5
+    f_s: float = 0.5
+    max_cpu_time: float = 4.0
+    ipopt: dict = field(default_factory=lambda: {
+        "tol": 1e-6, "acceptable_tol": 1e-4, "max_iter": 200, "print_level": 0,
+        "mu_strategy": "adaptive", "sb": "yes"})
+
+
+@dataclass(frozen=True)
+class NMPCResult:
+    """One NMPC execution."""
+
+    u: dict            # the move to send now, name -> %
+    u_s: dict          # steady-state input of the artificial target, %
+    X_fs: float        # artificial set point of X_f, %
+    T_ins: float       # artificial set point of T_in, degC
+    plan: np.ndarray   # (H_c, 2) planned moves, %
+    stats: SolveStats
+    success: bool
+
+
+class NMPC:
+    """Problem (17) on one kept NLP.
+
+    Parameters
+    ----------
+    params : parameter set of the model (the fitted one, usually).
+    cfg : horizons and weights.
+    dryer_cfg : dryer block options.
+    """
+
+    def __init__(self, params: Parameters, cfg: NMPCConfig = NMPCConfig(),
+                 dryer_cfg: DryerConfig = DryerConfig()):
+        self.params = params
+        self.cfg = cfg
+        self.dryer_cfg = dryer_cfg
+        self.m = self._build()
+        self.kept = KeptNLP(self.m, self._parameter_vars(),
+                            options={**cfg.ipopt, "max_cpu_time": cfg.max_cpu_time})
+        self._index_maps()
+        self._initialised = False
+        self._last_plan = None
+
+    # ------------------------------------------------------------------ build
+    def _build(self):
+        cfg = self.cfg
+        m = pyo.ConcreteModel(name="nmpc")
+        make_horizon(m, cfg.H)
+        m.dryer = pyo.Block()
+        build_dryer(m.dryer, m.time, self.params.dryer, self.dryer_cfg)
+        discretize(m, m.time)
+        m.ss = pyo.Block()
+        build_steady_state(m.ss, self.params, self.dryer_cfg)
+        d, ss, t0 = m.dryer, m.ss, m.time.first()
+        m.flaps = pyo.Set(initialize=FLAPS, ordered=True)
+        m.moves = pyo.RangeSet(0, cfg.H_c - 1)
+        m.u = pyo.Var(m.flaps, m.moves, bounds=(cfg.u_min, cfg.u_max), units=u.percent,
+                      initialize=50.0, doc="controller decisions u(k), %")
+        m.u_prev = pyo.Var(m.flaps, units=u.percent, initialize=50.0,
+                           doc="the last command sent, %")
+        m.X_fR = pyo.Var(units=u.percent, initialize=self.params.operating.X_fR,
+                         doc="set point of X_f, %")
+        for i in FLAPS:
+            getattr(ss, i)[0].unfix()
+            getattr(ss, i)[0].setlb(cfg.u_min)
+            getattr(ss, i)[0].setub(cfg.u_max)
+        ss.T_in[0].setlb(cfg.T_in_min)
+        ss.T_in[0].setub(cfg.T_in_max)
+        # the steady state shares the estimated parameters with the horizon
+        for name in ("K_f", "K_T", "gamma1"):
+            getattr(ss, name).unfix()
+        m.ss_param_eqn = pyo.Constraint(
+            ["K_f", "K_T", "gamma1"], rule=lambda m, n: getattr(m.ss, n) == getattr(m.dryer, n))
+        m.ss_dist_eqn = pyo.Constraint(
+            list(DISTURBANCES), rule=lambda m, n: getattr(m.ss, n)[0] == getattr(m.dryer, n)[t0])
+        for name in DISTURBANCES:
+            getattr(ss, name)[0].unfix()
+
+        self._sample_pts = sample_points(m.time)
+        later = [t for t in m.time if t > t0]
+        for i in FLAPS:
+            for t in later:
+                getattr(d, i)[t].unfix()
+
+        def applied(m, i, t):
+            return getattr(m.dryer, i)[t] == self._applied(m, i, sample_index(m.time, t))
+        m.applied_eqn = pyo.Constraint(m.flaps, later, rule=applied,
+                                       doc="position reaching the plant = decision")
+
+        def du(m, i, k):
+            prev = m.u_prev[i] if k == 0 else m.u[i, k - 1]
+            return m.u[i, k] - prev
+        m.du = pyo.Expression(m.flaps, m.moves, rule=du, doc="du(k), %")
+        m.du_eqn = pyo.Constraint(m.flaps, m.moves,
+                                  rule=lambda m, i, k: (-cfg.du_max, m.du[i, k], cfg.du_max))
+        m.du_final_eqn = pyo.Constraint(
+            m.flaps, rule=lambda m, i: (-cfg.du_max,
+                                        getattr(m.ss, i)[0] - m.u[i, cfg.H_c - 1], cfg.du_max))
+
+        pts = [t for t in self._sample_pts if t > t0]
+        m.s_lo = pyo.Var(pts, bounds=(0, None), initialize=0.0, units=u.K)
+        m.s_hi = pyo.Var(pts, bounds=(0, None), initialize=0.0, units=u.K)
+        deg = u.delta_degC
+        m.T_in_lo_eqn = pyo.Constraint(pts, rule=lambda m, t: m.dryer.T_in[t] + m.s_lo[t] >= cfg.T_in_min * deg)
+        m.T_in_hi_eqn = pyo.Constraint(pts, rule=lambda m, t: m.dryer.T_in[t] - m.s_hi[t] <= cfg.T_in_max * deg)
+        m.s_pos = pyo.Var(bounds=(0, None), initialize=0.0, units=u.percent)
+        m.s_neg = pyo.Var(bounds=(0, None), initialize=0.0, units=u.percent)
+        m.offset_eqn = pyo.Constraint(expr=ss.X_f[0] - m.X_fR == m.s_pos - m.s_neg)
+
+        m.cost_track = pyo.Expression(expr=sum(
+            cfg.w_X * (d.X_f[t] - ss.X_f[0]) ** 2 + cfg.w_T * (d.T_in[t] - ss.T_in[0]) ** 2
+            for t in self._sample_pts))
+        m.cost_du = pyo.Expression(expr=sum(cfg.w_u * m.du[i, k] ** 2
+                                            for i in FLAPS for k in m.moves))
+        m.cost_offset = pyo.Expression(expr=cfg.w_sp * (m.s_pos + m.s_neg))
+        m.cost_sum = pyo.Expression(expr=cfg.w_sum * (ss.a_c[0] + ss.a_f[0] - cfg.sum_ref) ** 2)
+        m.cost_soft = pyo.Expression(expr=cfg.w_soft * sum(m.s_lo[t] + m.s_hi[t] for t in pts))
+        extra = self._extra_costs(m)
+        m.obj = pyo.Objective(expr=m.cost_track + m.cost_du + m.cost_offset + m.cost_sum
+                              + m.cost_soft + extra)
+        return m
+
+    def _applied(self, m, i, k):
+        """Expression of the position of flap ``i`` during sample ``k`` (no compensation)."""
+        return m.u[i, k] if k < self.cfg.H_c else getattr(m.ss, i)[0]
+
+    def _extra_costs(self, m):
+        """Additional cost terms of a compensation method (none here)."""
+        return 0.0
+
+    def _parameter_vars(self):
+        """Every Var whose value the loop sets before a solve."""
+        m, d = self.m, self.m.dryer
+        t0 = m.time.first()
+        out = [d.T_t[t0], d.X_f[t0], d.a_c[t0], d.a_f[t0], m.u_prev["a_c"], m.u_prev["a_f"],
+               m.X_fR, d.K_f, d.K_T, d.gamma1]
+        out += [d.X_hist[t] for t in m.time if t < t0 + d.t_d - 1e-6]
+        for name in DISTURBANCES:
+            out += [getattr(d, name)[t] for t in m.time]
+        return out
+
+    def _index_maps(self):
+        """Precompute positions in the primal vector: parameters and the shift map."""
+        m, d, kept = self.m, self.m.dryer, self.kept
+        t0 = m.time.first()
+        self._idx = {
+            "T_t": kept.primal_indices([d.T_t[t0]])[0],
+            "X_f": kept.primal_indices([d.X_f[t0]])[0],
+            "pos": kept.primal_indices([d.a_c[t0], d.a_f[t0]]),
+            "u_prev": kept.primal_indices([m.u_prev[i] for i in FLAPS]),
+            "X_fR": kept.primal_indices([m.X_fR])[0],
+            "K_f": kept.primal_indices([d.K_f])[0],
+            "K_T": kept.primal_indices([d.K_T])[0],
+            "gamma1": kept.primal_indices([d.gamma1])[0],
+            "u": np.array([[kept.primal_indices([m.u[i, k]])[0] for i in FLAPS]
+                           for k in m.moves]),
+            "u_s": kept.primal_indices([m.ss.a_c[0], m.ss.a_f[0]]),
+        }
+        self._hist_times = [t for t in m.time if t < t0 + d.t_d - 1e-6]
+        self._idx["X_hist"] = kept.primal_indices([d.X_hist[t] for t in self._hist_times])
+        for name in DISTURBANCES:
+            self._idx[name] = kept.primal_indices([getattr(d, name)[t] for t in m.time])
+        # warm start: the previous optimum one sample ahead
+        self._shift = time_shift_map(kept, m.time, time_indexed_vars(d, m.time) + [m.s_lo, m.s_hi])
+
+    # ------------------------------------------------------------------ solve
+    def initialise(self, positions: dict, disturbances: dict, estimates: dict) -> None:
+        """Put the whole horizon at the steady state of the current inputs."""
+        over = {k: estimates[k] for k in ("gamma1", "K_f", "K_T")}
+        inputs = {**positions, **disturbances, "X0": estimates["X0"]}
+        ss = steady_values(solve_steady_state(with_overrides(self.params, over), self.dryer_cfg,
+                                              inputs=inputs).ss)
+        m = self.m
+        apply_values(m.dryer, ss)
+        apply_values_ss(m.ss, ss)
+        for i in FLAPS:
+            for k in m.moves:
+                m.u[i, k].set_value(positions[i])
+            getattr(m.dryer, i).set_values({t: positions[i] for t in m.time})
+        self._initialised = True
+
+    def solve(self, state: dict, X_history: np.ndarray, positions: dict, u_prev: dict,
+              disturbances: dict, estimates: dict, X_fR: float) -> NMPCResult:
+        """One NMPC execution.
+
+        Parameters
+        ----------
+        state : ``{"T_t": degC, "X_f": %}`` at the current time.
+        X_history : X (%) at the times t - t_d of the horizon's first 25 s,
+            i.e. at ``self.history_offsets()`` s before now (oldest first).
+        positions : current flap positions, %.
+        u_prev : the last command sent, %.
+        disturbances : q_f (t/h), T_amb, W_amb, T_hot.
+        estimates : X0 (%), gamma1, K_f (kg/s), K_T.
+        X_fR : set point, %.
+
+        Returns
+        -------
+        NMPCResult; on failure ``success`` is False and ``u`` is the next
+        move of the previous plan (the caller logs and counts it).
+        """
+        if not self._initialised:
+            self.initialise(positions, disturbances, estimates)
+            x = self.kept.read_primals()
+        else:
+            x = self.kept.read_primals()[self._shift]
+            self._warm_start_moves(x, positions)
+        ix = self._idx
+        x[ix["T_t"]] = state["T_t"]
+        x[ix["X_f"]] = state["X_f"]
+        x[ix["pos"]] = [positions[i] for i in FLAPS]
+        x[ix["u_prev"]] = [u_prev[i] for i in FLAPS]
+        x[ix["X_fR"]] = X_fR
+        for name in ("K_f", "K_T", "gamma1"):
+            x[ix[name]] = estimates[name]
+        x[ix["X_hist"]] = X_history
+        for name in ("q_f", "T_amb", "W_amb", "T_hot"):
+            x[ix[name]] = disturbances[name]
+        x[ix["X0"]] = estimates["X0"]
+        stats = self.kept.solve(x)
+        m = self.m
+        if stats.success:
+            plan = np.array([[m.u[i, k].value for i in FLAPS] for k in m.moves])
+            self._last_plan = plan
+            return NMPCResult(u={i: float(plan[0, j]) for j, i in enumerate(FLAPS)},
+                              u_s={i: float(getattr(m.ss, i)[0].value) for i in FLAPS},
+                              X_fs=float(m.ss.X_f[0].value), T_ins=float(m.ss.T_in[0].value),
+                              plan=plan, stats=stats, success=True)
+        # failure: the next move of the previous plan (or hold the last command)
+        if self._last_plan is not None and len(self._last_plan) > 1:
+            self._last_plan = np.vstack([self._last_plan[1:], self._last_plan[-1:]])
+            move = self._last_plan[0]
+        else:
+            move = np.array([u_prev[i] for i in FLAPS])
+        self.kept.forget_duals()
+        return NMPCResult(u={i: float(move[j]) for j, i in enumerate(FLAPS)},
+                          u_s={i: float("nan") for i in FLAPS}, X_fs=float("nan"),
+                          T_ins=float("nan"), plan=self._last_plan, stats=stats, success=False)
+
+    def history_offsets(self) -> np.ndarray:
+        """Seconds before now at which :meth:`solve` wants X for ``X_history``."""
+        t0 = self.m.time.first()
+        return np.array([t0 + self.m.dryer.t_d - t for t in self._hist_times])
+
+    def _warm_start_moves(self, x: np.ndarray, positions: dict) -> None:
+        """Shift the planned moves by one and apply the warm start (26) to the first."""
+        ix, cfg = self._idx, self.cfg
+        plan = x[ix["u"]]  # (H_c, 2), already the previous solution
+        shifted = np.vstack([plan[1:], x[ix["u_s"]][None, :]])
+        u_s_prev = x[ix["u_s"]]
+        for j, i in enumerate(FLAPS):
+            u0 = positions[i]
+            step = cfg.warm_start_a * cfg.f_s
+            shifted[0, j] = u0 + step if u0 >= u_s_prev[j] else u0 - step
+        shifted = np.clip(shifted, cfg.u_min, cfg.u_max)
+        x[ix["u"]] = shifted
+
+
+def apply_values_ss(b, values: dict) -> None:
+    """Set the free variables of a steady-state block from a values dict."""
+    for name, v in values.items():
+        var = getattr(b, name, None)
+        if var is not None and not var[0].fixed:
+            var[0].set_value(v)

@@ -1,0 +1,1 @@
+"""Closed loop: runner, scenarios, metrics, and the model used as a plant."""
