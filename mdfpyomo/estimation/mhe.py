@@ -1,0 +1,260 @@
+"""Moving-horizon estimator: states, X0, gamma1, K_f and K_T from the last N samples.
+
+Over the window [t_k - 5 N, t_k] (N + 1 sample points j = 0..N), with the
+logged flap positions and measured disturbances as fixed inputs::
+
+    min  sum_{j=0}^{N} sum_{y in X_f, T_in, F_in, T_out} ((y_j^meas - y(t_j)) / sigma_y)^2
+       + ((T_t(t_0) - T_t^prior) / sigma_T_t)^2 + ((X_f(t_0) - X_f^prior) / sigma_X_f)^2
+       + sum_{theta in gamma1, K_f, K_T} ((theta - theta^prior) / sigma_theta)^2
+       + ((X0_0 - X0^prior) / sigma_X0)^2 + sum_{j=1}^{N-1} ((X0_j - X0_{j-1}) / sigma_dX0)^2
+    s.t. the dryer block (4)-(16) over the window           (mdfpyomo.model)
+
+- X0 is piecewise constant per sample with a rate penalty (a random walk);
+  gamma1, K_f and K_T are constant over the window and tied to their
+  previous estimate (a random walk between executions).
+- The arrival cost is updated every execution: its priors are the previous
+  execution's estimates at the new window start (states and X0) and its
+  last parameter estimates.  The weights are fixed (``MHEConfig``).
+- The delay history X(t - 25 s) for the first 25 s of the window is taken
+  from the previous estimates of X, kept by absolute time.
+
+Why N = 24 (120 s): the window must hold the 25 s delay plus the cyclone
+lag (tau = 40 s) so that a move of X shows in X_f inside it, and a few
+samples more to average noise; the tube wall (time constant ~700 s) is far
+slower than any window that stays cheap, so its state is carried by the
+arrival cost, not by the window.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyomo.environ as pyo
+from pyomo.environ import units as u
+
+from mdfpyomo.control.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
+from mdfpyomo.logs import MEASUREMENT_NOISE_STD
+from mdfpyomo.model.discretization import (discretize, make_horizon, piecewise_constant_eqns,
+                                           sample_index, sample_points)
+from mdfpyomo.model.dryer import DryerConfig, build_dryer
+from mdfpyomo.model.initialization import apply_values
+from mdfpyomo.model.steady_state import solve_steady_state, steady_values
+from mdfpyomo.parameters import Parameters
+
+OUTPUTS = ("X_f", "T_in", "F_in", "T_out")
+INPUT_NAMES = ("a_c", "a_f", "q_f", "T_amb", "W_amb", "T_hot")
+THETA = ("gamma1", "K_f", "K_T")
+
+
+@dataclass(frozen=True)
+class MHEConfig:
+    """Window and weights of the MHE.
+
+    Attributes
+    ----------
+    N : window length, samples of 5 s.
+    sigma_y : measurement standard deviations (log units); the defaults
+        are inflated over the sensor noise for the plant-model mismatch.
+    sigma_T_t, sigma_X_f : arrival-cost deviations of the states, K and %.
+    sigma_theta : per-execution random-walk deviations of gamma1, K_f (kg/s), K_T.
+    sigma_X0 : arrival-cost deviation of X0 at the window start, %.
+    sigma_dX0 : per-sample random-walk deviation of X0 inside the window, %.
+    max_cpu_time : Ipopt's limit per execution, s.
+    """
+
+    N: int = 24
+    sigma_y: tuple = (("X_f", 0.05), ("T_in", 0.5), ("F_in", 0.3), ("T_out", 0.3))
+    sigma_T_t: float = 0.5
+    sigma_X_f: float = 0.2
+    sigma_theta: tuple = (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003))
+    sigma_X0: float = 0.3
+    sigma_dX0: float = 0.1
+    max_cpu_time: float = 4.0
+    X0_per_sample: bool = True
+
+
+@dataclass(frozen=True)
+class MHEResult:
+    """One MHE execution: estimates at the window end."""
+
+    state: dict        # T_t (degC), X_f (%)
+    estimates: dict    # X0 (%), gamma1, K_f (kg/s), K_T
+    stats: SolveStats
+    success: bool
+
+
+class MHE:
+    """The moving-horizon estimator on one kept NLP.
+
+    Parameters
+    ----------
+    params : parameter set (the fit's, usually); its values start the estimates.
+    cfg : window and weights.
+    dryer_cfg : dryer block options.
+    """
+
+    def __init__(self, params: Parameters, cfg: MHEConfig = MHEConfig(),
+                 dryer_cfg: DryerConfig = DryerConfig()):
+        self.params = params
+        self.cfg = cfg
+        self.dryer_cfg = dryer_cfg
+        self.m = self._build()
+        d, m = self.m.dryer, self.m
+        t0 = m.time.first()
+        params_vars = [m.y_meas[o, j] for o in OUTPUTS for j in m.samples]
+        params_vars += [m.prior[n] for n in m.prior_names]
+        params_vars += [d.X_hist[t] for t in self._hist_times]
+        for name in INPUT_NAMES:
+            params_vars += [getattr(d, name)[t] for t in m.time]
+        self.kept = KeptNLP(m, params_vars, options={
+            "tol": 1e-6, "acceptable_tol": 1e-4, "max_iter": 200, "print_level": 0, "sb": "yes",
+            "mu_strategy": "adaptive", "max_cpu_time": cfg.max_cpu_time,
+            # gradient-based scaling of the tightly weighted residuals made Ipopt
+            # diverge on shifted starts; the model equations are scaled by hand
+            "nlp_scaling_method": "none"})
+        self._shift = time_shift_map(self.kept, m.time, time_indexed_vars(d, m.time))
+        self._idx_meas = {o: self.kept.primal_indices([m.y_meas[o, j] for j in m.samples])
+                          for o in OUTPUTS}
+        self._idx_inputs = {n: self.kept.primal_indices([getattr(d, n)[t] for t in m.time])
+                            for n in INPUT_NAMES}
+        self._idx_prior = {n: self.kept.primal_indices([m.prior[n]])[0] for n in m.prior_names}
+        self._idx_hist = self.kept.primal_indices([d.X_hist[t] for t in self._hist_times])
+        self._sample_of = np.array([sample_index(m.time, t) for t in m.time])
+        self._meas = None       # (N+1, 4) measurement window
+        self._inputs = None     # (N+1, 6) input window (row j holds over sample j)
+        self._X = {}            # estimated X (%) by absolute time, for the delay
+        self.time = 0.0         # absolute time of the window end
+        self._started = False
+
+    def _build(self):
+        cfg = self.cfg
+        m = pyo.ConcreteModel(name="mhe")
+        make_horizon(m, cfg.N)
+        m.dryer = pyo.Block()
+        d = build_dryer(m.dryer, m.time, self.params.dryer, self.dryer_cfg)
+        discretize(m, m.time)
+        t0 = m.time.first()
+        self._pts = sample_points(m.time)
+        self._hist_times = [t for t in m.time if t < t0 + d.t_d - 1e-6]
+        m.samples = pyo.RangeSet(0, cfg.N)
+        units = {"X_f": u.percent, "T_in": u.delta_degC, "F_in": u.kg / u.s, "T_out": u.delta_degC}
+        m.y_meas = pyo.Var(OUTPUTS, m.samples, initialize=0.0, doc="measurements in the window")
+        m.prior_names = pyo.Set(initialize=("T_t", "X_f", "X0") + THETA, ordered=True)
+        m.prior = pyo.Var(m.prior_names, initialize=0.0, doc="arrival-cost priors")
+        # free: initial states, X0 per sample, the parameters
+        d.T_t[t0].unfix()
+        d.X_f[t0].unfix()
+        for t in m.time:
+            d.X0[t].unfix()
+        for n in THETA:
+            getattr(d, n).unfix()
+        if cfg.X0_per_sample:
+            piecewise_constant_eqns(m, d.X0, m.time, "X0_piecewise_eqn")
+        else:
+            m.X0_const_eqn = pyo.Constraint([t for t in m.time if t > t0],
+                                            rule=lambda m, t: m.dryer.X0[t] == m.dryer.X0[t0])
+        sig = dict(cfg.sigma_y)
+        sth = dict(cfg.sigma_theta)
+
+        def unitless(o, j):
+            return (m.y_meas[o, j] - getattr(d, o)[self._pts[j]] / units[o]) / sig[o]
+        m.cost_meas = pyo.Expression(expr=sum(unitless(o, j) ** 2 for o in OUTPUTS for j in m.samples))
+        ends = [self._pts[j] for j in range(1, cfg.N + 1)]  # X0 of sample j-1 holds up to t_j
+        m.cost_arrival = pyo.Expression(expr=(
+            ((d.T_t[t0] / u.delta_degC - m.prior["T_t"]) / cfg.sigma_T_t) ** 2
+            + ((d.X_f[t0] / u.percent - m.prior["X_f"]) / cfg.sigma_X_f) ** 2
+            + ((d.X0[ends[0]] / u.percent - m.prior["X0"]) / cfg.sigma_X0) ** 2
+            + sum(((getattr(d, n) / u.get_units(getattr(d, n)) - m.prior[n]) / sth[n]) ** 2
+                  for n in THETA)))
+        m.cost_dX0 = pyo.Expression(expr=sum(
+            ((d.X0[ends[j]] - d.X0[ends[j - 1]]) / u.percent / cfg.sigma_dX0) ** 2
+            for j in range(1, len(ends))) if cfg.X0_per_sample else 0.0)
+        m.obj = pyo.Objective(expr=m.cost_meas + m.cost_arrival + m.cost_dX0)
+        return m
+
+    # ------------------------------------------------------------------
+    def start(self, measurement: dict, inputs: dict) -> None:
+        """Fill the window assuming the plant sat at its present inputs before now."""
+        p = self.params
+        est = {"X0": p.operating.X0, "gamma1": p.dryer.gamma1, "K_f": p.dryer.K_f,
+               "K_T": p.dryer.K_T}
+        ss = steady_values(solve_steady_state(p, self.dryer_cfg, inputs={**inputs, "X0": est["X0"]}).ss)
+        apply_values(self.m.dryer, ss)
+        d = self.m.dryer
+        for name in INPUT_NAMES:
+            getattr(d, name).set_values({t: inputs[name] for t in self.m.time})
+        for t in self.m.time:
+            d.X0[t].set_value(est["X0"])
+        self._meas = np.tile([measurement[o] for o in OUTPUTS], (self.cfg.N + 1, 1))
+        self._inputs = np.tile([inputs[n] for n in INPUT_NAMES], (self.cfg.N + 1, 1))
+        self._X = {}
+        self._X_default = ss["X"]
+        self._priors = {"T_t": ss["T_t"], "X_f": measurement["X_f"], "X0": est["X0"],
+                        "gamma1": est["gamma1"], "K_f": est["K_f"], "K_T": est["K_T"]}
+        self._started = True
+
+    def _x_at(self, t_abs: float) -> float:
+        key = round(t_abs, 6)
+        if key in self._X:
+            return self._X[key]
+        near = [k for k in self._X if abs(k - key) < 1e-3]
+        return self._X[near[0]] if near else self._X_default
+
+    def update(self, measurement: dict, inputs_last: dict) -> MHEResult:
+        """One execution with the newest measurement.
+
+        Parameters
+        ----------
+        measurement : X_f (%), T_in, T_out (degC), F_in (kg/s) measured now.
+        inputs_last : the flap positions (a_c, a_f, %) and disturbances (q_f
+            t/h, T_amb, W_amb, T_hot) that held over the sample that just ended.
+
+        Returns
+        -------
+        MHEResult with the state and parameter estimates at the current time.
+        On failure the previous estimates are returned with ``success`` False.
+        """
+        if not self._started:
+            raise RuntimeError("call start() first")
+        N = self.cfg.N
+        # slide the window: row N-1 of the inputs is the sample that just ended
+        self._meas = np.vstack([self._meas[1:], [measurement[o] for o in OUTPUTS]])
+        self._inputs = np.vstack([self._inputs[1:], self._inputs[-1:]])
+        self._inputs[N - 1] = [inputs_last[n] for n in INPUT_NAMES]
+        self._inputs[N] = self._inputs[N - 1]
+        self.time += 5.0
+        t_start = self.time - 5.0 * N
+        x = self.kept.read_primals()[self._shift]
+        for j, o in enumerate(OUTPUTS):
+            x[self._idx_meas[o]] = self._meas[:, j]
+        for j, n in enumerate(INPUT_NAMES):
+            x[self._idx_inputs[n]] = self._inputs[self._sample_of, j]
+        d = self.m.dryer
+        x[self._idx_hist] = [self._x_at(t_start + t - d.t_d) for t in self._hist_times]
+        for n, v in self._priors.items():
+            x[self._idx_prior[n]] = v
+        stats = self.kept.solve(x)
+        m = self.m
+        t0, t1 = m.time.first(), m.time.at(3)  # t1: end of the first sample
+        t_end = m.time.last()
+        if stats.success:
+            for t in m.time:
+                self._X[round(t_start + t, 6)] = d.X[t].value
+            # drop what no later window can need
+            for key in [k for k in self._X if k < t_start - 60.0]:
+                del self._X[key]
+            # arrival cost of the next execution: estimates at the next window start
+            self._priors = {"T_t": d.T_t[t1].value, "X_f": d.X_f[t1].value,
+                            "X0": d.X0[m.time.at(5)].value,
+                            **{n: getattr(d, n).value for n in THETA}}
+        else:
+            self.kept.forget_duals()
+        return MHEResult(state={"T_t": d.T_t[t_end].value, "X_f": d.X_f[t_end].value},
+                         estimates={"X0": d.X0[t_end].value,
+                                    **{n: getattr(d, n).value for n in THETA}},
+                         stats=stats, success=stats.success)
+
+    def X_history(self, offsets: np.ndarray) -> np.ndarray:
+        """Estimated X (%) at the given seconds before now (for the NMPC's delay)."""
+        return np.array([self._x_at(self.time - o) for o in offsets])
