@@ -318,3 +318,17 @@ def test_steady_state_responses_agree_in_sign_with_the_grey_box_model(nominal_pl
                 assert 1 / 3 < plant_d[k] / model_d[k] < 3, (name, k, plant_d, model_d)
         if name in ("a_c", "a_f"):
             assert m1.F_in > m0.F_in                # more opening, more air
+
+
+def test_fine_moves_are_seeded_bounded_and_make_sticky_flaps_stick():
+    from mdfpyomo.plant.cli_support import add_fine_moves
+
+    inputs = make_inputs(OP, 600.0, "none")
+    a = add_fine_moves(inputs, 1.0, seed=2)
+    pd.testing.assert_frame_equal(a, add_fine_moves(inputs, 1.0, seed=2))
+    assert not a.equals(add_fine_moves(inputs, 1.0, seed=3))
+    dev = a["a_c_cmd"] - inputs["a_c_cmd"]
+    assert dev.abs().max() <= 1.0 and dev.std() > 0.2
+    df = simulate_log(a, P, actuator="sticky", noise=False)
+    stuck = (df["a_c_pos"] - df["a_c_cmd"]).abs()
+    assert (stuck > 1e-12).any() and stuck.max() <= P.actuators.f_s + 1e-12

@@ -2,7 +2,9 @@
 
 The same options as ``mdfpyomo simulate --plant pde``, plus
 ``--disturbance-steps`` (random steps of q_f, T_hot and X0 in a generated
-excitation, :func:`mdfpyomo.excitation.make_inputs`) and ``--plant-params``.
+excitation, :func:`mdfpyomo.excitation.make_inputs`), ``--fine-moves``
+(small seeded command moves, :func:`mdfpyomo.plant.cli_support.add_fine_moves`)
+and ``--plant-params``.
 ``--set NAME=VALUE`` takes plant parameters (plant.toml) and operating-point
 names (nominal.toml [operating], which shape a generated inputs table).
 A user error prints one line and exits with code 2.
@@ -17,6 +19,7 @@ from mdfpyomo.logs import LogError, write_log
 from mdfpyomo.parameters import (OperatingPoint, ParameterError, load_parameters,
                                  with_overrides)
 from mdfpyomo.plant.actuators import ACTUATORS
+from mdfpyomo.plant.cli_support import add_fine_moves
 from mdfpyomo.plant.disturbances import SCENARIOS
 from mdfpyomo.plant.parameters import (PlantParameterError, load_plant_parameters,
                                        plant_parameter_names, with_plant_overrides)
@@ -37,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="seed of excitation and noise")
     p.add_argument("--disturbance-steps", action="store_true",
                    help="generated excitation: random steps of q_f, T_hot, X0 too")
+    p.add_argument("--fine-moves", type=float, default=0.0, metavar="PERCENT",
+                   help="add seeded command offsets within +-PERCENT (shows stiction)")
     p.add_argument("--noise", action="store_true", help="add seeded measurement noise")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a plant or operating-point parameter (repeatable)")
@@ -88,6 +93,8 @@ def run(argv: list[str] | None = None) -> int:
         else:
             inputs = make_inputs(op, args.duration, args.excitation, args.seed,
                                  disturbance_steps=args.disturbance_steps)
+        if args.fine_moves:
+            inputs = add_fine_moves(inputs, args.fine_moves, args.seed)
         df = simulate_log(inputs, plant, actuator=args.actuator, noise=args.noise,
                           seed=args.seed, scenario=args.scenario, op=op)
         write_log(df, args.out)

@@ -4,10 +4,14 @@
 :func:`mdfpyomo.plant.simulator.simulate_log` and returns the log.  A bad
 override raises :class:`~mdfpyomo.plant.parameters.PlantParameterError` (a
 ``ValueError``, one-line message naming the name or value).
+:func:`add_fine_moves` adds small seeded command moves to an inputs table,
+so that a log shows the flaps sticking (the +-5 % excitation of
+:mod:`mdfpyomo.excitation` always clears the 0.5 % band of model (1)).
 """
 
 from __future__ import annotations
 
+import numpy as np
 import pandas as pd
 
 from mdfpyomo.parameters import load_parameters
@@ -48,3 +52,33 @@ def simulate_pde(inputs_df: pd.DataFrame, overrides: dict, actuator: str = "stic
     op = op if op is not None else load_parameters().operating
     return simulate_log(inputs_df, params, actuator=actuator, noise=noise, seed=int(seed),
                         scenario=scenario, op=op)
+
+
+def add_fine_moves(inputs: pd.DataFrame, amplitude: float, seed: int,
+                   hold_min: float = 20.0, hold_max: float = 90.0) -> pd.DataFrame:
+    """Add small random offsets to both flap commands.
+
+    Each flap's offset is redrawn uniformly in ``[-amplitude, amplitude]`` %
+    after hold times drawn uniformly in ``[hold_min, hold_max]`` s, from
+    seed streams ``[seed, 200]`` (a_c) and ``[seed, 201]`` (a_f), so the
+    excitation's own random stream is untouched.  Offsets of the size of
+    ``f_s`` make many command changes fall inside the stiction band.
+
+    Returns
+    -------
+    A copy of ``inputs`` with ``a_c_cmd`` and ``a_f_cmd`` changed.
+    """
+    if amplitude < 0:
+        raise PlantParameterError(f"--fine-moves must be >= 0 %, got {amplitude:g}")
+    out = inputs.copy()
+    n = len(out)
+    for i, col in enumerate(("a_c_cmd", "a_f_cmd")):
+        rng = np.random.default_rng([int(seed), 200 + i])
+        offset = np.empty(n)
+        k = 0
+        while k < n:
+            hold = max(int(round(rng.uniform(hold_min, hold_max) / 5.0)), 1)
+            offset[k:k + hold] = rng.uniform(-amplitude, amplitude)
+            k += hold
+        out[col] = out[col].to_numpy() + offset
+    return out

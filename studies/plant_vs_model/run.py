@@ -1,0 +1,120 @@
+"""Step responses of the PDE plant and of the grey-box model at nominal parameters.
+
+Each input or disturbance steps alone at t = 100 s from the operating point
+(a_c +5 %, a_f +5 %, T_hot +15 degC, q_f +3 t/h, X0 +5 points; d_f +12.5 %
+for the plant only, the model has no d_f), both with perfect flaps and no
+noise; the responses are drawn as deviations from each one's own initial
+steady state.  Writes ``docs/figures/plant_vs_model.png`` and
+``studies/plant_vs_model/results/responses.csv`` (final deviations).
+
+    .venv/bin/python studies/plant_vs_model/run.py
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+from mdfpyomo.excitation import make_inputs
+from mdfpyomo.parameters import load_parameters
+from mdfpyomo.plant import load_plant_parameters, simulate_log
+
+HERE = Path(__file__).resolve().parent
+FIGURE = HERE.parents[1] / "docs" / "figures" / "plant_vs_model.png"
+
+#: Step of each input: (column of the inputs table, size, label).
+STEPS = {
+    "a_c": ("a_c_cmd", 5.0, "a_c +5 %"),
+    "a_f": ("a_f_cmd", 5.0, "a_f +5 %"),
+    "T_hot": ("T_hot", 15.0, "T_hot +15 degC"),
+    "q_f": ("q_f", 3.0, "q_f +3 t/h"),
+    "X0": ("X0", 5.0, "X0 +5 points"),
+    "d_f": ("d_f", 0.125, "d_f +12.5 % (plant only)"),
+}
+OUTPUTS = (("X_f", "X_f [points]"), ("T_in", "T_in [K]"), ("T_out", "T_out [K]"),
+           ("F_in", "F_in [kg/s]"))
+DURATION, T_STEP = 1800.0, 100.0
+
+
+def compare() -> dict[str, dict[str, pd.DataFrame]]:
+    """Simulate every step on both; returns {input: {"plant": df, "model": df | None}}."""
+    from mdfpyomo.model.simulate import simulate_model
+
+    params = load_parameters()
+    op = params.operating
+    pp = load_plant_parameters()
+    out = {}
+    for name, (col, size, _) in STEPS.items():
+        inputs = make_inputs(op, DURATION, "none")
+        after = inputs["time_s"] >= T_STEP
+        if name == "d_f":
+            inputs["d_f"] = pp.tube.d_f
+            inputs.loc[after, "d_f"] = pp.tube.d_f * (1.0 + size)
+        else:
+            inputs.loc[after, col] = inputs.loc[after, col] + size
+        plant = simulate_log(inputs, pp, actuator="perfect", noise=False, op=op)
+        model = None if name == "d_f" else simulate_model(inputs, params)
+        out[name] = {"plant": plant, "model": model}
+    return out
+
+
+def final_deviations(data) -> pd.DataFrame:
+    """Deviation of each output at the end from its initial value, plant and model."""
+    rows = []
+    for name, runs in data.items():
+        for who, df in runs.items():
+            if df is None:
+                continue
+            row = {"input": name, "source": who}
+            for y, _ in OUTPUTS:
+                row[y] = float(df[y].iloc[-1] - df[y].iloc[0])
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def plot(data, path: Path = FIGURE) -> None:
+    """Grid of responses: one column per input, one row per output."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(OUTPUTS), len(STEPS), figsize=(17, 9), sharex=True)
+    for j, (name, runs) in enumerate(data.items()):
+        for i, (y, label) in enumerate(OUTPUTS):
+            ax = axes[i, j]
+            for who, style in (("plant", "-"), ("model", "--")):
+                df = runs[who]
+                if df is None:
+                    continue
+                ax.plot(df["time_s"], df[y] - df[y].iloc[0], style,
+                        label="PDE plant" if who == "plant" else "grey-box model")
+            ax.axhline(0.0, color="0.8", lw=0.5)
+            if i == 0:
+                ax.set_title(STEPS[name][2], fontsize=10)
+            if j == 0:
+                ax.set_ylabel(label)
+            if i == len(OUTPUTS) - 1:
+                ax.set_xlabel("t [s]")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle("Step responses at t = 100 s from the operating point: deviations from "
+                 "the initial steady state")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    data = compare()
+    table = final_deviations(data)
+    (HERE / "results").mkdir(exist_ok=True)
+    table.to_csv(HERE / "results" / "responses.csv", index=False, float_format="%.4g")
+    plot(data)
+    print(table.to_string(index=False, float_format=lambda v: f"{v:+.3f}"))
+    print(f"wrote {FIGURE}")
+
+
+if __name__ == "__main__":
+    main()
