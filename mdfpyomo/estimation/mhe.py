@@ -175,7 +175,10 @@ class MHE:
 
     # ------------------------------------------------------------------
     def start(self, measurement: dict, inputs: dict) -> None:
-        """Fill the window assuming the plant sat at its present inputs before now."""
+        """Fill the window assuming the plant sat at these inputs before the first sample.
+
+        The first :meth:`update` then takes the measurement at time 0.
+        """
         p = self.params
         est = {"X0": p.operating.X0, "gamma1": p.dryer.gamma1, "K_f": p.dryer.K_f,
                "K_T": p.dryer.K_T}
@@ -190,6 +193,7 @@ class MHE:
         self._inputs = np.tile([inputs[n] for n in INPUT_NAMES], (self.cfg.N + 1, 1))
         self._X = {}
         self._X_default = ss["X"]
+        self.time = -5.0
         self._priors = {"T_t": ss["T_t"], "X_f": measurement["X_f"], "X0": est["X0"],
                         "gamma1": est["gamma1"], "K_f": est["K_f"], "K_T": est["K_T"]}
         self._started = True

@@ -1,0 +1,107 @@
+"""Performance measures of a closed-loop run (paper Tables I and II, DESIGN.md section 5).
+
+With e(t) = X_f(t) - X_fR(t) in percentage points, samples every dt = 5 s
+(rectangle rule, each sample standing for the 5 s that follow it):
+
+- ISE      = sum e^2 dt                                     [%^2 s]
+- IAE 5 %  = sum max(0, |e| - 0.05 X_fR) dt                 [% s]
+- IAE 3 %  = the same with 0.03                              [% s]
+- Te 95 %  = time from a set-point step until X_f enters the band
+             +-5 % of the step size around the new set point and stays in
+             it until the next scenario event (or the end)   [s]; NaN if never
+- moves    = number of samples at which the actual flap position changed
+- CPU      = mean (and max) wall time of one NMPC execution; MHE likewise
+
+The metrics are computed on the true (noise-free) X_f of the plant, so that
+sensor noise does not add a floor to ISE that no controller can remove.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+
+
+def ise(e: np.ndarray, dt: float = 5.0) -> float:
+    """Integral of the squared error, %^2 s."""
+    return float(np.sum(np.asarray(e) ** 2) * dt)
+
+
+def iae_band(e: np.ndarray, X_fR: np.ndarray, band: float, dt: float = 5.0) -> float:
+    """Integral of |e| outside a band of +-``band`` X_fR around the set point, % s."""
+    excess = np.abs(np.asarray(e)) - band * np.asarray(X_fR)
+    return float(np.sum(np.maximum(0.0, excess)) * dt)
+
+
+def settling_time(t: np.ndarray, X_f: np.ndarray, X_fR: np.ndarray, t_step: float,
+                  t_next: float, fraction: float = 0.05) -> float:
+    """Te of a set-point step at ``t_step``: s until X_f stays in the band up to ``t_next``."""
+    t, X_f, X_fR = map(np.asarray, (t, X_f, X_fR))
+    before = X_fR[t < t_step]
+    after = X_fR[t >= t_step]
+    if len(before) == 0 or len(after) == 0:
+        return float("nan")
+    size = abs(after[0] - before[-1])
+    window = (t >= t_step) & (t < t_next)
+    inside = np.abs(X_f[window] - X_fR[window]) <= fraction * size
+    tw = t[window]
+    if not inside[-1]:
+        return float("nan")
+    # the last sample outside the band; settled from the next one on
+    outside = np.flatnonzero(~inside)
+    first_in = 0 if len(outside) == 0 else outside[-1] + 1
+    return float(tw[first_in] - t_step)
+
+
+def count_moves(pos: np.ndarray, tol: float = 1e-9) -> int:
+    """Number of samples at which a position changed."""
+    return int(np.sum(np.abs(np.diff(np.asarray(pos))) > tol))
+
+
+def loop_metrics(ts: pd.DataFrame, events: list[float], deadline: float) -> dict:
+    """All metrics of a closed-loop time series (the runner's columns).
+
+    Parameters
+    ----------
+    ts : the runner's time series (``time_s, X_f_true, X_fR, a_c_pos, a_f_pos,
+        nmpc_wall_s, mhe_wall_s, nmpc_ok, mhe_ok``).
+    events : times of the scenario's steps, s.
+    deadline : the per-sample time budget, s.
+    """
+    t = ts["time_s"].to_numpy()
+    X_f = ts["X_f_true"].to_numpy()
+    X_fR = ts["X_fR"].to_numpy()
+    e = X_f - X_fR
+    sp_steps = [float(t[i]) for i in np.flatnonzero(np.abs(np.diff(X_fR)) > 1e-12) + 1]
+    te = float("nan")
+    if sp_steps:
+        later = [ev for ev in events if ev > sp_steps[0] + 1e-9] + [t[-1] + 5.0]
+        te = settling_time(t, X_f, X_fR, sp_steps[0], min(later))
+    total = ts["nmpc_wall_s"] + ts["mhe_wall_s"]
+    return {
+        "ISE": ise(e),
+        "IAE5": iae_band(e, X_fR, 0.05),
+        "IAE3": iae_band(e, X_fR, 0.03),
+        "Te95_s": te,
+        "cpu_nmpc_mean_s": float(ts["nmpc_wall_s"].mean()),
+        "cpu_nmpc_max_s": float(ts["nmpc_wall_s"].max()),
+        "cpu_mhe_mean_s": float(ts["mhe_wall_s"].mean()),
+        "moves_a_c": count_moves(ts["a_c_pos"]),
+        "moves_a_f": count_moves(ts["a_f_pos"]),
+        "deadline_misses": int(np.sum(total > deadline)),
+        "solver_failures": int(np.sum(~ts["nmpc_ok"].astype(bool))),
+        "mhe_failures": int(np.sum(~ts["mhe_ok"].astype(bool))),
+    }
+
+
+def window_offsets(ts: pd.DataFrame, events: list[float], tail: float = 30.0) -> pd.DataFrame:
+    """Largest |e| over the last ``tail`` s before each scenario event and the end."""
+    t = ts["time_s"].to_numpy()
+    e = (ts["X_f_true"] - ts["X_fR"]).to_numpy()
+    ends = sorted(set([ev for ev in events if ev > t[0]] + [t[-1] + 5.0]))
+    rows = []
+    for end in ends:
+        sel = (t >= end - tail) & (t < end)
+        if sel.any():
+            rows.append({"window_end_s": end, "max_abs_e": float(np.max(np.abs(e[sel])))})
+    return pd.DataFrame(rows)

@@ -1,0 +1,188 @@
+"""The closed loop: plant -> sensors -> MHE -> NMPC -> actuator -> plant, every 5 s.
+
+At sample k (time t_k = 5 k):
+
+1. the plant's measurements at t_k (X_f delayed 25 s, T_in, T_out, F_in)
+   and the positions and measured disturbances of the sample that just
+   ended reach the MHE, which estimates the states, X0, gamma1, K_f, K_T;
+2. the NMPC computes the move u(t_k) from the estimates, the last measured
+   disturbances (held over its horizon) and the set point X_fR(t_k);
+3. the command goes to the plant's actuator (perfect, or sticky: model (1)
+   with f_s = 0.5 %), and the plant runs sample k with the scenario's
+   disturbances.
+
+A failed or late solve never stops the loop: a failed NMPC applies the next
+move of its previous plan (or holds the last command), a failed MHE keeps
+its previous estimates; both are logged and counted.  The time series holds
+the log schema's columns plus every controller signal and timing.
+
+Methods: ``perfect`` (the plant's flaps are perfect) and ``nocomp`` (the
+plant's flaps stick, model (1); the controller does not know it).
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from mdfpyomo.control.nmpc import NMPC, NMPCConfig
+from mdfpyomo.estimation.mhe import MHE, MHEConfig
+from mdfpyomo.loop.metrics import loop_metrics
+from mdfpyomo.parameters import Parameters
+from mdfpyomo.plant.disturbances import scenario_table
+from mdfpyomo.plant.parameters import PlantParameters, load_plant_parameters
+from mdfpyomo.plant.simulator import Plant
+
+log = logging.getLogger("mdfpyomo.loop")
+
+#: Methods of this runner and the plant actuator each one uses.
+METHODS = {"perfect": "perfect", "nocomp": "sticky"}
+MEASURED = ("q_f", "T_amb", "W_amb", "T_hot")
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """A closed-loop run.
+
+    Attributes
+    ----------
+    method : ``perfect`` or ``nocomp``.
+    scenario : ``steps`` or ``noise`` (mdfpyomo.plant.disturbances).
+    duration : s; default the scenario's end (1800 s).
+    seed : seed of the noise scenario and of the sensor noise.
+    nmpc, mhe : controller and estimator configurations.
+    deadline : time budget of one sample, s (the paper's 4 s).
+    fail_steps : samples at which the NMPC is run with ``max_iter = 0``, a
+        real Ipopt failure used to test the fallback.
+    progress : print progress to stderr every minute of simulated time.
+    """
+
+    method: str = "perfect"
+    scenario: str = "steps"
+    duration: float | None = None
+    seed: int = 0
+    nmpc: NMPCConfig = field(default_factory=NMPCConfig)
+    mhe: MHEConfig = field(default_factory=MHEConfig)
+    deadline: float = 4.0
+    fail_steps: frozenset = frozenset()
+    progress: bool = True
+
+    def __post_init__(self):
+        if self.method not in METHODS:
+            raise ValueError(f"unknown method {self.method!r}; use {', '.join(METHODS)}")
+        if self.scenario not in ("steps", "noise"):
+            raise ValueError(f"unknown scenario {self.scenario!r}; use steps or noise")
+
+
+@dataclass(frozen=True)
+class LoopResult:
+    """Time series, metrics and the scenario's event times of one run."""
+
+    timeseries: pd.DataFrame
+    metrics: dict
+    events: list
+
+
+def scenario_events(plant_params: PlantParameters, duration: float) -> list[float]:
+    """Times of the scenario's steps inside ``duration``, s."""
+    s = plant_params.scenario
+    return [s.t_first + k * s.t_every for k in range(5) if s.t_first + k * s.t_every < duration]
+
+
+def run_loop(cfg: LoopConfig, params: Parameters,
+             plant_params: PlantParameters | None = None) -> LoopResult:
+    """Run one closed loop.
+
+    Parameters
+    ----------
+    cfg : the run.
+    params : the controller's model parameters (e.g. a fit's TOML).
+    plant_params : the plant's parameters (default data/parameters/plant.toml).
+
+    Returns
+    -------
+    LoopResult.
+    """
+    pp = plant_params or load_plant_parameters()
+    op = params.operating
+    duration = cfg.duration or pp.scenario.t_end
+    sc = scenario_table(cfg.scenario, op, pp, seed=cfg.seed, duration=duration)
+    n = len(sc)
+    plant = Plant(pp, actuator=METHODS[cfg.method], noise=cfg.scenario == "noise",
+                  seed=cfg.seed, op=op)
+    d0 = _plant_disturbances(sc.iloc[0])
+    y = plant.initialise(op.a_c, op.a_f, d0)
+    t_build = time.perf_counter()
+    nmpc = NMPC(params, cfg.nmpc)
+    mhe = MHE(params, cfg.mhe)
+    build_s = time.perf_counter() - t_build
+    positions = {"a_c": y["a_c_pos"], "a_f": y["a_f_pos"]}
+    measured = {k: y[k] for k in MEASURED}
+    mhe.start(_meas(y), {**positions, **measured})
+    u_prev = {"a_c": op.a_c, "a_f": op.a_f}
+    X_f_true = plant.true_values()["X_f"]  # noise-free X_f at the row's time
+    rows = []
+    wall0 = time.perf_counter()
+    for k in range(n):
+        row_sc = sc.iloc[k]
+        r_m = mhe.update(_meas(y), {**positions, **measured})
+        if not r_m.success:
+            log.warning("t=%g s: MHE failed (%s); keeping its previous estimates",
+                        5.0 * k, r_m.stats.message)
+        if k in cfg.fail_steps:
+            nmpc.kept.options["max_iter"] = 0
+        r = nmpc.solve(r_m.state, mhe.X_history(nmpc.history_offsets()), positions, u_prev,
+                       measured, r_m.estimates, float(row_sc["X_fR"]))
+        nmpc.kept.options["max_iter"] = cfg.nmpc.ipopt.get("max_iter", 200)
+        if not r.success:
+            log.warning("t=%g s: NMPC failed (%s); applying the next move of the previous plan",
+                        5.0 * k, r.stats.message)
+        cmd = r.u
+        y_next = plant.step(cmd["a_c"], cmd["a_f"], _plant_disturbances(row_sc))
+        truth = plant.true_values()
+        rows.append({
+            "time_s": 5.0 * k, "a_c_cmd": cmd["a_c"], "a_f_cmd": cmd["a_f"],
+            "a_c_pos": y_next["a_c_pos"], "a_f_pos": y_next["a_f_pos"],
+            **{c: y[c] for c in ("q_f", "T_amb", "W_amb", "T_hot")},
+            **{c: y[c] for c in ("T_in", "T_out", "F_in", "X_f")},
+            "X_fR": float(row_sc["X_fR"]), "X_f_true": X_f_true,
+            "X0_true": float(row_sc["X0"]), "d_f": float(row_sc["d_f"]),
+            "X0_hat": r_m.estimates["X0"], "gamma1_hat": r_m.estimates["gamma1"],
+            "K_f_hat": r_m.estimates["K_f"], "K_T_hat": r_m.estimates["K_T"],
+            "T_t_hat": r_m.state["T_t"], "X_f_hat": r_m.state["X_f"],
+            "X_fs": r.X_fs, "T_ins": r.T_ins, "u_s_a_c": r.u_s["a_c"], "u_s_a_f": r.u_s["a_f"],
+            "nmpc_ok": r.success, "nmpc_wall_s": r.stats.wall_s, "nmpc_ipopt_s": r.stats.ipopt_s,
+            "nmpc_iter": r.stats.iterations, "mhe_ok": r_m.success, "mhe_wall_s": r_m.stats.wall_s,
+            "mhe_ipopt_s": r_m.stats.ipopt_s, "mhe_iter": r_m.stats.iterations,
+        })
+        X_f_true = truth["X_f"]
+        positions = {"a_c": y_next["a_c_pos"], "a_f": y_next["a_f_pos"]}
+        measured = {k2: y_next[k2] for k2 in MEASURED}
+        u_prev = dict(cmd)
+        y = y_next
+        if cfg.progress and (k + 1) % 60 == 0:
+            recent = rows[-60:]
+            print(f"  [{cfg.method}/{cfg.scenario}] t = {5.0 * (k + 1):6.0f} / {5.0 * n:.0f} s, "
+                  f"NMPC {np.mean([q['nmpc_wall_s'] for q in recent]):.3f} s, "
+                  f"MHE {np.mean([q['mhe_wall_s'] for q in recent]):.3f} s per step, "
+                  f"X_f {y['X_f']:.2f} % (set point {float(row_sc['X_fR']):.2f}), "
+                  f"wall {time.perf_counter() - wall0:.0f} s", file=sys.stderr, flush=True)
+    ts = pd.DataFrame(rows)
+    events = scenario_events(pp, duration)
+    metrics = loop_metrics(ts, events, cfg.deadline)
+    metrics["build_s"] = build_s
+    return LoopResult(timeseries=ts, metrics=metrics, events=events)
+
+
+def _meas(y: dict) -> dict:
+    return {k: y[k] for k in ("X_f", "T_in", "T_out", "F_in")}
+
+
+def _plant_disturbances(row) -> dict:
+    return {k: float(row[k]) for k in ("q_f", "T_amb", "W_amb", "T_hot", "X0", "d_f", "dX")}
+
