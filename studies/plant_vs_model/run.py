@@ -4,7 +4,8 @@ Each input or disturbance steps alone at t = 100 s from the operating point
 (a_c +5 %, a_f +5 %, T_hot +15 degC, q_f +3 t/h, X0 +5 points; d_f +12.5 %
 for the plant only, the model has no d_f), both with perfect flaps and no
 noise; the responses are drawn as deviations from each one's own initial
-steady state.  Writes ``docs/figures/plant_vs_model.png`` and
+steady state.  Writes ``docs/figures/plant_vs_model.png``, the plant's
+nominal profiles along the tube ``docs/figures/plant_profile.png`` and
 ``studies/plant_vs_model/results/responses.csv`` (final deviations).
 
     .venv/bin/python studies/plant_vs_model/run.py
@@ -22,6 +23,7 @@ from mdfpyomo.plant import load_plant_parameters, simulate_log
 
 HERE = Path(__file__).resolve().parent
 FIGURE = HERE.parents[1] / "docs" / "figures" / "plant_vs_model.png"
+PROFILE = HERE.parents[1] / "docs" / "figures" / "plant_profile.png"
 
 #: Step of each input: (column of the inputs table, size, label).
 STEPS = {
@@ -106,7 +108,47 @@ def plot(data, path: Path = FIGURE) -> None:
     plt.close(fig)
 
 
+def plot_profile(path: Path = PROFILE) -> None:
+    """Air, wet-bulb and fibre temperatures and fibre moisture along l, nominal steady state."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    from mdfpyomo.plant import Plant
+
+    plant = Plant(load_plant_parameters(), actuator="perfect")
+    op = plant.op
+    T_t, m, _ = plant.steady_state(op.a_c, op.a_f)
+    _, inlet = plant._inlet(op.a_c, op.a_f, plant._disturbances(None))
+    _, sol = plant.tube.solve(inlet, T_t, dense=True)
+    tp = plant.params.tube
+    l = np.linspace(0.0, tp.L, 401)
+    m_w, H_a, x, H_p, _, T_wb = sol.sol(l)
+    r = m_w / inlet.F_da
+    T_a = (H_a / inlet.F_da - 2490.0 * r) / (1.006 + 1.86 * r)
+    T_p = H_p / (inlet.q_d * (tp.C_pf + tp.C_pw * x))
+    centres = (np.arange(len(T_t)) + 0.5) * tp.L / len(T_t)
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(11, 4))
+    ax1.plot(l, T_a, label="air T_a")
+    ax1.plot(l, T_p, label="fibre T_p")
+    ax1.plot(l, T_wb, label="wet bulb T_wb")
+    ax1.plot(centres, T_t, "s", label="wall segments T_t")
+    ax1.set_xlabel("l [m]")
+    ax1.set_ylabel("degC")
+    ax1.legend()
+    ax2.plot(l, 100.0 * x / (1.0 + x))
+    ax2.set_xlabel("l [m]")
+    ax2.set_ylabel("X [% wet basis]")
+    fig.suptitle("PDE plant, nominal steady state along the tube")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main() -> None:
+    plot_profile()
     data = compare()
     table = final_deviations(data)
     (HERE / "results").mkdir(exist_ok=True)
