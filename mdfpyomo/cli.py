@@ -6,6 +6,8 @@ Sub-commands
               or of the independent PDE plant (``--plant pde``); writes a
               plant-log CSV.
 ``fit``       least-squares fit of model parameters to a plant log.
+``loop``      MHE + NMPC in closed loop against the plant; writes
+              timeseries.csv, metrics.json and figure.png.
 
 Studies live in ``studies/`` (``python studies/NAME/run.py``); the library
 never imports them.
@@ -117,12 +119,47 @@ def _add_fit(sub) -> None:
     add_parser(sub)
 
 
+def _add_loop(sub) -> None:
+    p = sub.add_parser("loop", help="run MHE + NMPC in closed loop against the plant")
+    p.add_argument("--method", choices=("perfect", "nocomp"), default="perfect",
+                   help="perfect flaps, or sticky flaps without compensation")
+    p.add_argument("--scenario", choices=("steps", "noise"), default="steps")
+    p.add_argument("--duration", type=float, default=None, metavar="S",
+                   help="simulated time, s (default: the scenario's 1800 s)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the noise scenario")
+    p.add_argument("--params", metavar="FIT.toml", help="controller model parameters")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=_run_loop)
+
+
+def _run_loop(args) -> int:
+    from mdfpyomo.loop.outputs import write_run
+    from mdfpyomo.loop.runner import LoopConfig, run_loop
+    from mdfpyomo.parameters import load_parameters
+
+    if args.duration is not None and args.duration < 10:
+        raise UsageError(f"--duration must be at least 10 s, got {args.duration:g}")
+    params = load_parameters(args.params)
+    cfg = LoopConfig(method=args.method, scenario=args.scenario, duration=args.duration,
+                     seed=args.seed, progress=not args.quiet)
+    result = run_loop(cfg, params)
+    out = write_run(result, args.out, title=f"{args.method}, {args.scenario}")
+    m = result.metrics
+    print(" ".join(f"{k}={m[k]:.4g}" if isinstance(m[k], float) else f"{k}={m[k]}"
+                   for k in ("ISE", "IAE5", "IAE3", "Te95_s", "cpu_nmpc_mean_s",
+                             "moves_a_c", "moves_a_f", "solver_failures")))
+    print(f"wrote {out}/timeseries.csv, metrics.json, figure.png")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``mdfpyomo`` command."""
     parser = argparse.ArgumentParser(prog="mdfpyomo", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     _add_simulate(sub)
     _add_fit(sub)
+    _add_loop(sub)
     return parser
 
 

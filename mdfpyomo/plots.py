@@ -44,3 +44,59 @@ def plot_step_responses(responses: dict, path: str | Path,
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def plot_closed_loop(ts, path: str | Path, title: str = "", events=()) -> None:
+    """X_f with set point and bands, T_in with limits, flaps, and the MHE estimates.
+
+    Parameters
+    ----------
+    ts : the closed-loop runner's time series.
+    path : PNG file to write.
+    title : figure title.
+    events : scenario event times, s (drawn as dotted lines).
+    """
+    t = ts["time_s"].to_numpy()
+    fig, axes = plt.subplots(5, 1, figsize=(9, 11), sharex=True)
+    ax = axes[0]
+    ax.fill_between(t, ts["X_fR"] * 0.95, ts["X_fR"] * 1.05, color="0.9", label="±5 %")
+    ax.fill_between(t, ts["X_fR"] * 0.97, ts["X_fR"] * 1.03, color="0.8", label="±3 %")
+    ax.plot(t, ts["X_f"], color="C0", lw=0.6, alpha=0.5, label="X_f measured")
+    ax.plot(t, ts["X_f_true"], color="C0", lw=1.3, label="X_f true")
+    ax.step(t, ts["X_fR"], where="post", color="k", lw=1.0, label="X_fR")
+    ax.set_ylabel("X_f [%]")
+    ax.legend(fontsize=7, ncol=5, loc="upper left")
+    ax = axes[1]
+    ax.plot(t, ts["T_in"], color="C3", lw=1.0, label="T_in")
+    for lim in (160.0, 210.0):
+        ax.axhline(lim, color="k", ls="--", lw=0.8)
+    ax.set_ylabel("T_in [°C]")
+    for ax, flap, color in ((axes[2], "a_c", "C1"), (axes[3], "a_f", "C2")):
+        ax.step(t, ts[f"{flap}_cmd"], where="post", color=color, lw=0.7, alpha=0.6,
+                label=f"{flap} commanded")
+        ax.step(t, ts[f"{flap}_pos"], where="post", color=color, lw=1.4, label=f"{flap} actual")
+        ax.set_ylabel(f"{flap} [%]")
+        ax.legend(fontsize=7, loc="upper left")
+    ax = axes[4]
+    ax.plot(t, ts["X0_true"], color="k", lw=1.0, label="X0 true")
+    ax.plot(t, ts["X0_hat"], color="C4", lw=1.2, label="X0 MHE")
+    ax.set_ylabel("X0 [%]")
+    ax2 = ax.twinx()
+    for name, color in (("gamma1_hat", "C5"), ("K_f_hat", "C6"), ("K_T_hat", "C7")):
+        v = ts[name].to_numpy()
+        ax2.plot(t, v / v[0], color=color, lw=0.9, ls="--", label=f"{name} / initial")
+    ax2.set_ylabel("relative estimate")
+    lines = ax.get_legend_handles_labels()
+    lines2 = ax2.get_legend_handles_labels()
+    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], fontsize=7, ncol=3, loc="upper left")
+    ax.set_xlabel("t [s]")
+    for a in axes:
+        a.grid(alpha=0.3)
+        for ev in events:
+            a.axvline(ev, color="0.5", ls=":", lw=0.8)
+    if title:
+        axes[0].set_title(title)
+    fig.tight_layout()
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)

@@ -82,7 +82,7 @@ class NMPCConfig:
     H_c: int = 10
     w_X: float = 1.0
     w_T: float = 1e-3
-    w_u: float = 0.02
+    w_u: float = 0.2
     w_sp: float = 200.0
     w_sum: float = 1e-3
     sum_ref: float = 90.0
