@@ -109,3 +109,277 @@ def add_measurement_noise(df: pd.DataFrame, seed: int,
     for col, s in std.items():
         out[col] = out[col] + rng.normal(0.0, s, len(out))
     return out
+
+
+# ---------------------------------------------------------------------------
+# Reading and validating a log
+# ---------------------------------------------------------------------------
+
+#: Plausible range of each schema column in its schema units, and what an
+#: out-of-range column most likely is.  The ranges are wide enough for any
+#: MDF dryer (they are not the model's operating window), narrow enough to
+#: catch a unit mistake: humidities as fractions, temperatures in degF or K,
+#: flaps as fractions.
+PLAUSIBLE_RANGES: dict[str, tuple[float, float]] = {
+    "a_c_cmd": (0.0, 100.0),
+    "a_f_cmd": (0.0, 100.0),
+    "a_c_pos": (0.0, 100.0),
+    "a_f_pos": (0.0, 100.0),
+    "q_f": (0.0, 200.0),
+    "T_amb": (-50.0, 50.0),
+    "W_amb": (0.0, 0.1),
+    "T_hot": (50.0, 700.0),
+    "T_in": (20.0, 450.0),
+    "T_out": (10.0, 200.0),
+    "F_in": (0.0, 1000.0),
+    "X_f": (0.5, 60.0),
+}
+
+_BLANKS = ("", "nan", "na", "n/a", "null", "none")
+_TEMPERATURES = ("T_amb", "T_hot", "T_in", "T_out")
+_FLAPS = ("a_c_cmd", "a_f_cmd", "a_c_pos", "a_f_pos")
+
+
+@dataclass(frozen=True)
+class LogInfo:
+    """What :func:`read_log` found and did.
+
+    Attributes
+    ----------
+    path : the file read.
+    n_samples : rows after gap filling.
+    t0 : first time stamp of the file, s (the returned ``time_s`` keeps it).
+    filled : samples filled per column (only columns with fills).
+    n_filled : number of rows that had at least one filled value.
+    filled_outputs : per measured output, the row indices whose value was
+        filled; an estimator should not fit these (they were never measured).
+    """
+
+    path: str
+    n_samples: int
+    t0: float
+    filled: dict
+    n_filled: int
+    filled_outputs: dict
+
+    def as_dict(self) -> dict:
+        """JSON-friendly summary (without the row lists)."""
+        return {"path": self.path, "n_samples": self.n_samples, "t0": self.t0,
+                "filled": dict(self.filled), "n_filled": self.n_filled}
+
+
+def _row(i: int) -> str:
+    # Row numbers in messages count data rows from 1; the CSV line is one
+    # more because of the header, which is what an editor shows.
+    return f"row {i + 1} (line {i + 2})"
+
+
+def _check_columns(raw: pd.DataFrame, path) -> None:
+    import difflib
+
+    present = [str(c) for c in raw.columns]
+    for col in LOG_COLUMNS:
+        if col in present:
+            continue
+        unknown = [c for c in present if c not in LOG_COLUMNS]
+        close = difflib.get_close_matches(col, unknown, n=1, cutoff=0.6)
+        if not close:
+            close = [c for c in unknown if c.strip().lower().replace(" ", "_") == col.lower()]
+        hint = f" (found {close[0]!r}: rename it to {col!r})" if close else ""
+        raise LogError(f"{path}: missing column {col!r}{hint}; "
+                       f"a log needs {', '.join(LOG_COLUMNS)}")
+    dups = [c for c in present if present.count(c) > 1]
+    if dups:
+        raise LogError(f"{path}: column {dups[0]!r} appears twice")
+
+
+def _to_numeric(raw: pd.DataFrame, path) -> pd.DataFrame:
+    out = pd.DataFrame(index=raw.index)
+    for col in raw.columns:
+        text = raw[col]
+        values = pd.to_numeric(text.str.strip() if text.dtype == object else text,
+                               errors="coerce")
+        # blank cells and the usual spellings of "no value" are gaps, not typos
+        blank = text.isna() | text.astype(str).str.strip().str.lower().isin(_BLANKS)
+        bad = values.isna() & ~blank
+        if col in LOG_COLUMNS and bad.any():
+            i = int(np.flatnonzero(bad.to_numpy())[0])
+            raise LogError(f"{path}: column {col!r}, {_row(i)}: {text.iloc[i]!r} is not a number")
+        if col in LOG_COLUMNS:
+            inf = np.isinf(values.to_numpy(dtype=float))
+            if inf.any():
+                i = int(np.flatnonzero(inf)[0])
+                raise LogError(f"{path}: column {col!r}, {_row(i)}: {text.iloc[i]!r} is not finite")
+        out[col] = values
+    return out
+
+
+def _nan_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """(start, stop) index pairs of the runs of True in ``mask``."""
+    edges = np.diff(np.concatenate([[0], mask.astype(int), [0]]))
+    return list(zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)))
+
+
+def _check_time(df: pd.DataFrame, path, fill_gaps: float | None) -> pd.DataFrame:
+    t = df["time_s"].to_numpy(dtype=float)
+    if np.isnan(t).any():
+        i = int(np.flatnonzero(np.isnan(t))[0])
+        raise LogError(f"{path}: column 'time_s', {_row(i)}: time is missing")
+    dt = np.diff(t)
+    if (dt == 0).any():
+        i = int(np.flatnonzero(dt == 0)[0]) + 1
+        raise LogError(f"{path}: column 'time_s', {_row(i)}: duplicated time {t[i]:g} s")
+    if (dt < 0).any():
+        i = int(np.flatnonzero(dt < 0)[0]) + 1
+        raise LogError(f"{path}: column 'time_s', {_row(i)}: time decreases "
+                       f"({t[i - 1]:g} s -> {t[i]:g} s)")
+    steps = dt / SAMPLE_TIME
+    whole = np.abs(steps - np.round(steps)) < 1e-3
+    if not whole.all():
+        i = int(np.flatnonzero(~whole)[0]) + 1
+        raise LogError(f"{path}: column 'time_s', {_row(i)}: uneven sampling, step "
+                       f"{dt[i - 1]:g} s (every log is sampled every {SAMPLE_TIME:g} s)")
+    missing = np.round(steps).astype(int) - 1
+    if (missing > 0).any():
+        i = int(np.flatnonzero(missing > 0)[0]) + 1
+        gap = dt[i - 1] - SAMPLE_TIME
+        if fill_gaps is None or gap > fill_gaps + 1e-9:
+            hint = ("; --fill-gaps SECONDS bridges gaps up to SECONDS" if fill_gaps is None
+                    else f", longer than --fill-gaps {fill_gaps:g}")
+            raise LogError(f"{path}: column 'time_s', {_row(i)}: uneven sampling, "
+                           f"{gap:g} s of samples missing before {t[i]:g} s{hint}")
+        # insert the missing rows as all-NaN; they are filled below like blanks
+        full = t[0] + SAMPLE_TIME * np.arange(int(round((t[-1] - t[0]) / SAMPLE_TIME)) + 1)
+        df = df.set_index(np.round((t - t[0]) / SAMPLE_TIME).astype(int))
+        df = df.reindex(range(len(full)))
+        df["time_s"] = full
+        df = df.reset_index(drop=True)
+    return df
+
+
+def _fill(df: pd.DataFrame, path, fill_gaps: float | None):
+    filled, filled_rows = {}, {}
+    any_filled = np.zeros(len(df), dtype=bool)
+    for col in LOG_COLUMNS:
+        if col == "time_s":
+            continue
+        v = df[col].to_numpy(dtype=float)
+        nan = np.isnan(v)
+        if not nan.any():
+            continue
+        runs = _nan_runs(nan)
+        if nan.all():
+            raise LogError(f"{path}: column {col!r}, {_row(0)}: the column holds no values")
+        for a, b in runs:
+            span = (b - a) * SAMPLE_TIME
+            if fill_gaps is None or span > fill_gaps + 1e-9:
+                what = (f"{b - a} missing value{'s' if b - a > 1 else ''} ({span:g} s)")
+                hint = ("; --fill-gaps SECONDS bridges gaps up to SECONDS" if fill_gaps is None
+                        else f", longer than --fill-gaps {fill_gaps:g}")
+                raise LogError(f"{path}: column {col!r}, {_row(a)}: {what}{hint}")
+        s = pd.Series(v)
+        if col in OUTPUT_COLUMNS:
+            # outputs: linear interpolation only so that plots stay continuous;
+            # the rows are reported in filled_outputs and left out of a fit
+            s = s.interpolate(limit_direction="both")
+            filled_rows[col] = np.flatnonzero(nan).tolist()
+        else:
+            # inputs hold over their sample: the last known value held on
+            # (zero-order hold), the first known one backwards at the start
+            s = s.ffill().bfill()
+        df[col] = s.to_numpy()
+        filled[col] = int(nan.sum())
+        any_filled |= nan
+    return df, filled, int(any_filled.sum()), filled_rows
+
+
+def _unit_hint(col: str, v: np.ndarray) -> str:
+    lo, hi = PLAUSIBLE_RANGES[col]
+    vmin, vmax = float(np.min(v)), float(np.max(v))
+    if col in _TEMPERATURES:
+        f = (v - 32.0) / 1.8
+        if lo <= f.min() and f.max() <= hi and vmax > hi:
+            return "; the values look like degF, the log needs degC"
+        k = v - 273.15
+        if lo <= k.min() and k.max() <= hi:
+            return "; the values look like kelvin, the log needs degC"
+    if col == "X_f" and vmax <= 1.0:
+        return "; the values look like fractions, the log needs % (wet basis)"
+    if col in _FLAPS and vmax <= 1.0 + 1e-12 and vmin >= 0.0:
+        return "; the values look like fractions, the log needs % opening"
+    if col == "W_amb" and vmin >= 0.0 and vmax <= 100.0:
+        return "; the values look like g/kg or %, the log needs kg/kg"
+    return ""
+
+
+def _check_ranges(df: pd.DataFrame, path) -> None:
+    for col, (lo, hi) in PLAUSIBLE_RANGES.items():
+        v = df[col].to_numpy(dtype=float)
+        bad = (v < lo) | (v > hi)
+        # Fractions pass a 0..100 range check, so flaps and X_f also fail
+        # when the whole column is <= 1 (no MDF dryer runs with every
+        # flap under 1 % or fibre drier than 1 %).
+        fraction = ((col in _FLAPS and v.max() <= 1.0) or (col == "X_f" and v.max() <= 1.0))
+        if bad.any() or fraction:
+            i = int(np.flatnonzero(bad)[0]) if bad.any() else int(np.argmax(v))
+            unit = LOG_COLUMNS[col]
+            raise LogError(f"{path}: column {col!r}, {_row(i)}: {v[i]:g} {unit} is outside "
+                           f"the plausible range {lo:g}..{hi:g} {unit}{_unit_hint(col, v)}")
+
+
+def read_log(path: str | Path, fill_gaps: float | None = None,
+             min_samples: int = 12) -> tuple[pd.DataFrame, LogInfo]:
+    """Read and validate a plant log.
+
+    Parameters
+    ----------
+    path : CSV file with the schema's columns (any order; extra columns kept).
+    fill_gaps : if given, bridge gaps of at most this many seconds, s:
+        missing rows (a time step that is a whole multiple of 5 s) and blank
+        values.  Inputs are held at their last value (they are piecewise
+        constant), outputs are interpolated and listed in
+        ``LogInfo.filled_outputs`` so that a fit leaves them out.  Without
+        it any gap is an error.
+    min_samples : fewest rows a usable log has.
+
+    Returns
+    -------
+    (DataFrame, LogInfo): the log with float columns on an even 5 s grid
+    (time stamps as in the file), and what was found and filled.
+
+    Raises
+    ------
+    LogError
+        With a one-line message naming the file, the column and the first bad
+        row, for: a missing file, a missing or misnamed column, a
+        non-numeric or infinite value, missing values (unless bridged),
+        duplicated or decreasing time, uneven sampling, a value outside
+        :data:`PLAUSIBLE_RANGES` (with a hint when the column looks like
+        fractions, degF, kelvin or g/kg), and a log that is too short.
+    """
+    path = Path(path)
+    if fill_gaps is not None and not (fill_gaps >= 0 and np.isfinite(fill_gaps)):
+        raise LogError(f"{path}: --fill-gaps must be a non-negative number of seconds, "
+                       f"got {fill_gaps!r}")
+    try:
+        raw = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
+    except FileNotFoundError:
+        raise LogError(f"{path}: no such log file") from None
+    except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else "empty file"
+        raise LogError(f"{path}: not a readable CSV file ({first})") from None
+    raw.columns = [str(c).strip() for c in raw.columns]
+    _check_columns(raw, path)
+    df = _to_numeric(raw, path)
+    if len(df) < 1:
+        raise LogError(f"{path}: column 'time_s': the log has no rows")
+    df = _check_time(df, path, fill_gaps)
+    df, filled, n_filled, filled_rows = _fill(df, path, fill_gaps)
+    if len(df) < min_samples:
+        raise LogError(f"{path}: column 'time_s': only {len(df)} samples; a fit needs at "
+                       f"least {min_samples} ({min_samples * SAMPLE_TIME:g} s)")
+    _check_ranges(df, path)
+    cols = list(LOG_COLUMNS) + [c for c in df.columns if c not in LOG_COLUMNS]
+    info = LogInfo(path=str(path), n_samples=len(df), t0=float(df["time_s"].iloc[0]),
+                   filled=filled, n_filled=n_filled, filled_outputs=filled_rows)
+    return df[cols].astype(float).reset_index(drop=True), info

@@ -1,0 +1,195 @@
+"""Uncertainty of a least-squares fit from the reduced Hessian (DESIGN.md section 6).
+
+At the optimum of ``min f(x) s.t. c(x) = 0`` split the primal variables
+into the degrees of freedom d (estimated parameters theta and the nuisance
+unknowns: initial state, X0 segments) and the states s, so that c(s, d) = 0
+is square in s.  Moving d moves s by ds = -J_s^-1 J_d dd, so the null-space
+basis of the constraint Jacobian is::
+
+    Z = [I; -J_s^-1 J_d]       (rows ordered as d, s)
+
+and the Hessian of the objective restricted to the constraints is the
+reduced Hessian of the Lagrangian ``H_r = Z^T (nabla^2 f + sum_i lambda_i
+nabla^2 c_i) Z`` (PyNumero: ``nlp.set_obj_factor(1.0)``, duals from Ipopt).
+
+With Phi = sum of squared weighted residuals, Phi/2 is the negative
+log-likelihood, so the covariance of all degrees of freedom is::
+
+    C = 2 s^2 H_Phi^-1,    s^2 = Phi* / (N_obs - n_d)
+
+(s^2 is about 1 when the residuals are at the assumed noise levels; scaling
+by it, as parmest does, keeps the intervals honest when they are not).
+The covariance of theta is the theta block of C, so the uncertainty of the
+unknown initial state is accounted for.  Standard errors are its diagonal
+square roots, the 95 % intervals theta +- 1.96 std, the correlation
+C_ij / (std_i std_j).
+
+Identifiability: the inverse of the theta block (the Hessian with the
+nuisance unknowns optimised out) is scaled by the parameter values, so that
+its eigenvalues compare relative changes.  A non-positive eigenvalue, a
+condition number above :data:`COND_LIMIT`, or a relative standard error
+above :data:`REL_STD_LIMIT` is reported by name of the parameter(s)
+dominating the weakest direction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pyomo.environ as pyo
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+#: Condition number of the scaled reduced Hessian above which the
+#: parameters are called not (jointly) identifiable.
+COND_LIMIT = 1e8
+#: Relative standard error above which a parameter is called not identifiable.
+REL_STD_LIMIT = 0.5
+#: Two-sided 95 % quantile of the normal distribution (N_obs is large).
+Z95 = 1.959963984540054
+
+
+@dataclass
+class Covariance:
+    """Uncertainty of the estimates.
+
+    Attributes
+    ----------
+    names : estimated parameter names (the rows of ``matrix``).
+    matrix : covariance of theta, paper units squared.
+    std : name -> standard error.
+    ci95 : name -> [lower, upper].
+    correlation : name -> name -> correlation.
+    sigma_scale : s = sqrt(Phi / (N_obs - n_d)).
+    eigenvalues : of the value-scaled reduced Hessian of theta.
+    warnings : one line per identifiability problem.
+    """
+
+    names: list
+    matrix: np.ndarray
+    std: dict
+    ci95: dict
+    correlation: dict
+    sigma_scale: float
+    eigenvalues: list
+    warnings: list
+
+
+def _full_hessian(nlp) -> sp.csr_matrix:
+    # PyNumero's PyomoNLP returns both triangles of the symmetric Hessian
+    # (checked on a 2-variable problem), so no mirroring is needed.
+    return nlp.evaluate_hessian_lag().tocsr()
+
+
+def reduced_hessian(nlp, dof_vars) -> np.ndarray:
+    """Z^T (nabla^2 L) Z for the degrees of freedom ``dof_vars`` at the NLP's point.
+
+    Parameters
+    ----------
+    nlp : PyomoNLP holding the solution's primals and duals (as returned by
+        cyipopt with ``return_nlp=True``).
+    dof_vars : Pyomo variables that are the degrees of freedom; every other
+        primal must be determined by the (square) constraints.
+
+    Returns
+    -------
+    (n_d, n_d) array, in the objective's own scaling.
+
+    Raises
+    ------
+    ValueError
+        If the remaining constraint Jacobian is not square.
+    """
+    nlp.set_obj_factor(1.0)
+    J = nlp.evaluate_jacobian().tocsc()
+    H = _full_hessian(nlp)
+    n = nlp.n_primals()
+    d = np.asarray(nlp.get_primal_indices(list(dof_vars)))
+    s = np.setdiff1d(np.arange(n), d)
+    if len(s) != J.shape[0]:
+        raise ValueError(f"{len(d)} degrees of freedom leave {len(s)} states for "
+                         f"{J.shape[0]} constraints: not a square system")
+    Js = J[:, s]
+    Jd = J[:, d].toarray()
+    lu = spla.splu(Js.tocsc())
+    S = -lu.solve(Jd)
+    Z = np.zeros((n, len(d)))
+    Z[d, np.arange(len(d))] = 1.0
+    Z[s, :] = S
+    return Z.T @ (H @ Z)
+
+
+def reduced_hessian_covariance(nlp, dof_vars, dof_names, obj_scale: float, phi: float,
+                               n_obs: int, n_theta: int) -> Covariance:
+    """Covariance, intervals and identifiability of the first ``n_theta`` dofs.
+
+    Parameters
+    ----------
+    nlp : solved PyomoNLP (primals and duals of the optimum).
+    dof_vars, dof_names : all degrees of freedom; theta first.
+    obj_scale : the objective is Phi / obj_scale.
+    phi : Phi at the optimum.
+    n_obs : number of residuals.
+    n_theta : how many of the dofs are reported parameters.
+    """
+    Hr = reduced_hessian(nlp, dof_vars) * obj_scale
+    Hr = 0.5 * (Hr + Hr.T)
+    n_d = len(dof_vars)
+    s2 = phi / max(n_obs - n_d, 1)
+    names = list(dof_names[:n_theta])
+    values = np.array([pyo.value(v) for v in dof_vars[:n_theta]])
+    warnings = []
+    # eigen-decomposition instead of inv: a near-singular H_r gives a
+    # pseudo-inverse and a warning instead of garbage
+    w, V = np.linalg.eigh(Hr)
+    wmax = max(abs(w).max(), 1e-300)
+    good = w > wmax * 1e-14
+    inv = (V[:, good] / w[good]) @ V[:, good].T
+    C_all = 2.0 * s2 * inv
+    C = C_all[:n_theta, :n_theta]
+    std_arr = np.sqrt(np.clip(np.diag(C), 0.0, None))
+    if not good.all():
+        # a direction with no curvature: its parameters have no finite std
+        weak = np.abs(V[:n_theta, ~good]).max(axis=1) > 1e-3
+        std_arr = np.where(weak, np.inf, std_arr)
+
+    # identifiability of theta with the nuisance unknowns optimised out
+    eig_list = []
+    if n_theta:
+        H_theta = np.linalg.pinv(C) * 2.0 * s2 if good.all() else None
+        scale = np.where(np.abs(values) > 1e-12, np.abs(values), 1.0)
+        if H_theta is not None:
+            Hs = H_theta * np.outer(scale, scale)
+            ws, Vs = np.linalg.eigh(0.5 * (Hs + Hs.T))
+            eig_list = [float(x) for x in ws]
+            cond = ws[-1] / ws[0] if ws[0] > 0 else np.inf
+            if not ws[0] > 0 or cond > COND_LIMIT:
+                v = Vs[:, 0]
+                order = np.argsort(-np.abs(v))
+                main = [names[i] for i in order if abs(v[i]) > 0.3]
+                direction = " ".join(f"{v[i]:+.2f} {names[i]}" for i in order if abs(v[i]) > 0.05)
+                warnings.append(
+                    f"{' and '.join(main)} {'is' if len(main) == 1 else 'are'} not identifiable "
+                    f"from this log: reduced Hessian near-singular (condition {cond:.1e}, "
+                    f"weakest relative direction {direction})")
+        else:
+            weak = [names[i] for i in range(n_theta) if not np.isfinite(std_arr[i])]
+            warnings.append(f"{' and '.join(weak) or 'a parameter'} not identifiable from this "
+                            "log: the reduced Hessian is singular")
+        for i, name in enumerate(names):
+            rel = std_arr[i] / max(abs(values[i]), 1e-12)
+            if np.isfinite(rel) and rel > REL_STD_LIMIT and not any(name in w_ for w_ in warnings):
+                warnings.append(f"{name} is not identifiable from this log: standard error "
+                                f"{std_arr[i]:.3g} is {100 * rel:.0f} % of its value {values[i]:.4g}")
+
+    std = {n: float(s) for n, s in zip(names, std_arr)}
+    ci95 = {n: [float(v - Z95 * s), float(v + Z95 * s)] for n, v, s in zip(names, values, std_arr)}
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = C / np.outer(std_arr, std_arr)
+    correlation = {a: {bname: (float(corr[i, j]) if np.isfinite(corr[i, j]) else None)
+                       for j, bname in enumerate(names)} for i, a in enumerate(names)}
+    for i, a in enumerate(names):
+        correlation[a][a] = 1.0
+    return Covariance(names=names, matrix=C, std=std, ci95=ci95, correlation=correlation,
+                      sigma_scale=float(np.sqrt(s2)), eigenvalues=eig_list, warnings=warnings)

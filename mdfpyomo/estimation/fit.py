@@ -1,0 +1,544 @@
+"""Least-squares fit of the grey-box dryer model to a whole plant log.
+
+The estimator is the dryer block of :mod:`mdfpyomo.model.dryer` itself,
+collocated over the log's time grid (Radau, 2 points, one 5 s element per
+sample; one horizon for the whole log).  The logged flap *positions*
+``a_c_pos``, ``a_f_pos`` and the measured disturbances ``q_f``, ``T_amb``,
+``W_amb``, ``T_hot`` are fixed inputs, row k holding over (t_k, t_k+1].
+With the fitted rows F (all rows before the hold-out part, without filled
+gaps) and the measured outputs y in {X_f, T_in, T_out, F_in}::
+
+    min_theta,z0  Phi = sum_{k in F} sum_y ((y_k^meas - y(t_k; theta, z0)) / sigma_y)^2
+    s.t.          the dryer block (4)-(16) over [t_0, t_{n-1}]
+
+- theta: the unknown parameters, by default K_f, K_T, gamma1; any of
+  ``tau``, ``U`` and ``X0`` may be added.  X0 (unmeasured) is otherwise held
+  at the operating point's nominal value (or at ``--fix X0=...``); estimated,
+  it is a constant, or piecewise constant over segments of
+  ``FitConfig.x0_segment`` s ("slowly varying").
+- z0: the unknown initial state, always estimated: the wall temperature
+  T_t(t_0), the cyclone state X_f(t_0) and the delay history, a constant
+  X_hist0 = X(t) for t_0 - 25 s <= t < t_0 (the plant's X before the log).
+- sigma_y: the measurement noise levels, by default
+  :data:`mdfpyomo.logs.MEASUREMENT_NOISE_STD` (T_in 0.5 degC, T_out 0.3 degC,
+  F_in 0.3 kg/s, X_f 0.05 %), i.e. weights 1/sigma_y^2: Phi is the
+  negative log-likelihood (times 2) of Gaussian white noise.
+- Hold-out: the last ``holdout`` fraction of the rows stays in the horizon
+  without residuals; its states follow from theta and z0 alone, so the
+  model's trajectory there is an open-loop prediction from the fitted state
+  at the end of the fitted part (X0 segments hold their last value).
+
+The flap stiction f_s is not a dryer-block quantity (the actuators sit
+outside it, and the block is driven by the *actual* positions), so it is
+not part of Phi: with ``f_s`` among the parameters it is estimated
+separately from the commanded and actual positions
+(:func:`estimate_stiction`).
+
+Initialisation (what keeps long logs fast): K_f and K_T start from their
+closed-form estimates out of (13)-(14) and the measured F_in, T_in; the
+horizon starts at the steady state of the first inputs, and the model is
+then simulated over the whole log at the initial guess (a square solve) so
+that Ipopt starts the least squares from a consistent trajectory.
+
+The uncertainty of theta is in :mod:`mdfpyomo.estimation.covariance`.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+import pyomo.environ as pyo
+from pyomo.environ import units as u
+from pyomo.opt import TerminationCondition
+
+from mdfpyomo import properties, solver
+from mdfpyomo.logs import MEASUREMENT_NOISE_STD, OUTPUT_COLUMNS, SAMPLE_TIME, LogInfo
+from mdfpyomo.model.discretization import sample_index, sample_points, set_piecewise
+from mdfpyomo.model.dryer import PARAMETER_VARS, DryerConfig
+from mdfpyomo.model.initialization import initialize_from_steady_state
+from mdfpyomo.model.simulate import build_simulation
+from mdfpyomo.parameters import ParameterError, Parameters, with_overrides
+
+#: Parameters the fit can estimate: the dryer block's parameter Vars, the
+#: unmeasured inlet moisture X0 and the flap stiction f_s.
+ESTIMABLE = PARAMETER_VARS + ("X0", "f_s")
+#: The paper's unknowns (section II-A).
+DEFAULT_PARAMS = ("K_f", "K_T", "gamma1")
+#: Log column of each dryer input/disturbance Var.  The *positions* drive the
+#: model: the commands only matter through the actuators (f_s).
+LOG_INPUTS = {"a_c": "a_c_pos", "a_f": "a_f_pos", "q_f": "q_f", "T_amb": "T_amb",
+              "W_amb": "W_amb", "T_hot": "T_hot"}
+OUTPUTS = OUTPUT_COLUMNS
+
+#: Ipopt options of both solves.  MUMPS' default automatic scaling
+#: (mumps_scaling=77 with permuting scaling) ran out of memory and took
+#: minutes per factorisation on horizons of 40 min and more (INFO(1) = -9,
+#: then restoration failure); scaling 8 (iterative row/column) solves a 2 h
+#: simulation in 3 iterations and 1 s.
+FIT_SOLVER_OPTIONS = {"tol": 1e-8, "max_iter": 200, "mumps_scaling": 8,
+                      "mumps_permuting_scaling": 0}
+
+
+class FitError(RuntimeError):
+    """The fit could not be carried out (Ipopt failed); one-line message."""
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    """What to estimate and how.
+
+    Attributes
+    ----------
+    params : names to estimate, from :data:`ESTIMABLE`.
+    holdout : fraction (0 <= holdout < 1) of the log, at its end, kept out of
+        the fit and predicted.
+    sigma : measurement noise standard deviation per output (log units:
+        degC, kg/s, %); the weights are 1/sigma^2.
+    x0_segment : with ``X0`` estimated: None for a constant X0, or the
+        length of the segments over which X0 is piecewise constant, s.
+    solver_options : extra Ipopt options (name, value) pairs.
+    dryer : dryer block options.
+    """
+
+    params: tuple = DEFAULT_PARAMS
+    holdout: float = 0.0
+    sigma: tuple = tuple(MEASUREMENT_NOISE_STD.items())
+    x0_segment: float | None = None
+    solver_options: tuple = ()
+    dryer: DryerConfig = DryerConfig()
+
+    def __post_init__(self):
+        if len(set(self.params)) != len(self.params):
+            raise ParameterError(f"a parameter is named twice in {list(self.params)}")
+        for name in self.params:
+            if name not in ESTIMABLE:
+                raise ParameterError(f"cannot estimate {name!r}; estimable: "
+                                     f"{', '.join(ESTIMABLE)}")
+        if not 0.0 <= self.holdout < 1.0:
+            raise ParameterError(f"--holdout must be a fraction in [0, 1), got {self.holdout:g}")
+        sig = dict(self.sigma)
+        for o in OUTPUTS:
+            if o not in sig or not sig[o] > 0:
+                raise ParameterError(f"noise level of {o} must be positive")
+        if self.x0_segment is not None and not self.x0_segment >= SAMPLE_TIME:
+            raise ParameterError(f"--x0-segment must be at least {SAMPLE_TIME:g} s")
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """The outcome of :func:`fit_log`.
+
+    Attributes
+    ----------
+    values : estimated parameters (name -> value, paper units).
+    std, ci95 : standard errors and 95 % intervals of ``values`` (name ->).
+    correlation : name -> name -> correlation of the estimates.
+    nuisance : estimated initial state and X0 profile (name -> value).
+    rmse, holdout_rmse : root-mean-square error per output on the fitted and
+        the held-out rows (log units).
+    n_samples, n_fit : rows of the log, rows fitted.
+    objective : Phi at the optimum (dimensionless).
+    sigma_scale : sqrt(Phi / (N_obs - n_dof)); about 1 when the residuals
+        are at the assumed noise levels.
+    iterations : Ipopt iterations of the least squares.
+    wall_time_s : wall time of the whole fit, s (with build and covariance).
+    timings : build, init, simulate, solve, covariance wall times, s.
+    solver_status : Ipopt's termination message.
+    warnings : non-identifiability and other warnings, one line each.
+    trajectory : DataFrame time_s, part ('fit' / 'holdout'), then
+        ``<y>_meas`` and ``<y>_pred`` for each output.
+    fixed : parameter values held fixed in the fit (estimable names).
+    stiction : f_s estimate per flap (only with ``f_s``).
+    log : :class:`LogInfo` summary.
+    """
+
+    values: dict
+    std: dict
+    ci95: dict
+    correlation: dict
+    nuisance: dict
+    rmse: dict
+    holdout_rmse: dict
+    n_samples: int
+    n_fit: int
+    objective: float
+    sigma_scale: float
+    iterations: int
+    wall_time_s: float
+    timings: dict
+    solver_status: str
+    warnings: tuple
+    trajectory: pd.DataFrame = field(repr=False)
+    fixed: dict = field(default_factory=dict)
+    stiction: dict = field(default_factory=dict)
+    log: dict = field(default_factory=dict)
+
+
+# ---------------------------------------------------------------------------
+# closed-form starting values
+# ---------------------------------------------------------------------------
+
+def initial_guess(df: pd.DataFrame, params: Parameters) -> dict[str, float]:
+    """Closed-form estimates of K_f and K_T from the mixing-chamber laws.
+
+    (13) gives K_f = F_in / (1 - exp(-7.1 (a_c + a_f)/100)); (4)-(5) give the
+    hot/ambient ratio r = (H(T_in) - H(T_amb)) / (H(T_hot) - H(T_in)) and
+    (14) K_T = r / sqrt(a_c / a_f).  Each is the median over the rows, the
+    output at t_k using the inputs of row k-1.  Falls back to the values in
+    ``params`` where the data give nothing finite.
+
+    Returns
+    -------
+    dict with ``K_f`` (kg/s) and ``K_T`` (-).
+    """
+    ac = df["a_c_pos"].to_numpy()[:-1]
+    af = df["a_f_pos"].to_numpy()[:-1]
+    W = df["W_amb"].to_numpy()[:-1]
+    T_amb, T_hot = df["T_amb"].to_numpy()[:-1], df["T_hot"].to_numpy()[:-1]
+    F_in, T_in = df["F_in"].to_numpy()[1:], df["T_in"].to_numpy()[1:]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        K_f = F_in / (1 - np.exp(-7.1 * (ac + af) / 100))
+        H_in = properties.enthalpy(T_in, W)
+        r = (H_in - properties.enthalpy(T_amb, W)) / (properties.enthalpy(T_hot, W) - H_in)
+        K_T = r / np.sqrt(ac / af)
+    out = {}
+    for name, v, lo, hi in (("K_f", K_f, 1.0, 500.0), ("K_T", K_T, 0.01, 100.0)):
+        v = v[np.isfinite(v) & (v > lo) & (v < hi)]
+        out[name] = float(np.median(v)) if len(v) else params.get(name)
+    return out
+
+
+# ---------------------------------------------------------------------------
+# f_s from commanded and actual positions
+# ---------------------------------------------------------------------------
+
+def estimate_stiction(df: pd.DataFrame, tol: float = 1e-6) -> dict:
+    """Bracket the stiction band f_s of model (1) from commands and positions.
+
+    With d_k = |a_cmd,k - a_pos,k-1|, model (1) moves the flap (a_pos,k =
+    a_cmd,k) iff d_k > f_s.  Every sample that stayed put with d_k > 0 is a
+    lower bound on f_s, every sample that moved an upper bound.
+
+    Parameters
+    ----------
+    df : log with ``a_c_cmd``, ``a_c_pos``, ``a_f_cmd``, ``a_f_pos`` (%).
+    tol : position change below this counts as "stayed", %.
+
+    Returns
+    -------
+    dict flap -> {"value", "lower", "upper", "n_stuck", "n_moved"}, % opening;
+    "value" is the middle of [lower, upper], None if no sample stuck (then
+    stiction is not visible in the log; "lower" is 0).
+    """
+    out = {}
+    for flap in ("a_c", "a_f"):
+        cmd = df[f"{flap}_cmd"].to_numpy()[1:]
+        pos_prev = df[f"{flap}_pos"].to_numpy()[:-1]
+        pos = df[f"{flap}_pos"].to_numpy()[1:]
+        d = np.abs(cmd - pos_prev)
+        moved = np.abs(pos - pos_prev) > tol
+        stuck = ~moved & (d > tol)
+        lower = float(d[stuck].max()) if stuck.any() else 0.0
+        upper = float(d[moved].min()) if moved.any() else math.inf
+        value = 0.5 * (lower + upper) if stuck.any() and math.isfinite(upper) else None
+        out[flap] = {"value": value, "lower": lower, "upper": upper,
+                     "n_stuck": int(stuck.sum()), "n_moved": int(moved.sum())}
+    return out
+
+
+# ---------------------------------------------------------------------------
+# the estimation problem
+# ---------------------------------------------------------------------------
+
+def _units(var):
+    unit = u.get_units(var)
+    return 1.0 if unit is None else unit
+
+
+def build_fit_model(df: pd.DataFrame, params: Parameters, cfg: FitConfig, n_fit: int,
+                    skip_rows: dict | None = None):
+    """The least-squares problem over a whole log (see the module docstring).
+
+    Parameters
+    ----------
+    df : validated log (:func:`mdfpyomo.logs.read_log`).
+    params : parameter set holding the initial guesses and fixed values.
+    cfg : what to estimate.
+    n_fit : rows 0..n_fit-1 carry residuals.
+    skip_rows : per output, row indices without residuals (filled gaps).
+
+    Returns
+    -------
+    ConcreteModel with ``time``, ``dryer``, ``obj`` and the lists
+    ``theta_vars`` (estimated parameter Vars, names ``theta_names``) and
+    ``nuisance_vars`` (initial state, X0 segments; names ``nuisance_names``).
+    """
+    n = len(df)
+    m = build_simulation(n - 1, params, cfg.dryer)
+    m.del_component(m.obj)
+    b = m.dryer
+    time = m.time
+    t0 = time.first()
+    for var_name, col in LOG_INPUTS.items():
+        set_piecewise(getattr(b, var_name), df[col].to_numpy(), time)
+    for t in time:
+        b.X0[t].set_value(params.operating.X0)
+    for name in PARAMETER_VARS:
+        getattr(b, name).set_value(params.get(name))
+    m.points = sample_points(time)[:n]
+    m.n_fit = n_fit
+
+    # the delay history before t_0: one constant, the plant's X before the log
+    m.X_hist0 = pyo.Var(initialize=10.0, bounds=(0.0, 100.0), units=u.percent,
+                        doc="X before the log start (delay history), %")
+    hist_times = [t for t in time if t < t0 + b.t_d - 1e-6]
+    for t in hist_times:
+        b.X_hist[t].unfix()
+    m.X_hist_eqn = pyo.Constraint(hist_times, rule=lambda m, t: m.dryer.X_hist[t] == m.X_hist0)
+
+    # X0: fixed at every point, a constant, or piecewise constant per segment
+    theta_names = [p for p in cfg.params if p in PARAMETER_VARS]
+    m.x0_estimated = "X0" in cfg.params
+    if m.x0_estimated:
+        t_fit_end = (n_fit - 1) * SAMPLE_TIME
+        seg_len = cfg.x0_segment or max(t_fit_end, SAMPLE_TIME)
+        n_seg = max(1, int(math.ceil(t_fit_end / seg_len - 1e-9)))
+        m.x0_segments = [(k * seg_len, min((k + 1) * seg_len, t_fit_end)) for k in range(n_seg)]
+        m.X0_seg = pyo.Var(range(n_seg), initialize=params.operating.X0, bounds=(1.0, 95.0),
+                           units=u.percent, doc="X0 per segment, % wet basis")
+
+        def seg_of(t):
+            # inputs of sample k hold over (t_k, t_k+1]: the segment of sample k
+            k = sample_index(time, t)
+            return min(int((k * SAMPLE_TIME - t0) // seg_len), n_seg - 1)
+        for t in time:
+            b.X0[t].unfix()
+        m.X0_seg_eqn = pyo.Constraint(list(time), rule=lambda m, t: m.dryer.X0[t] == m.X0_seg[seg_of(t)])
+    m.theta_names = theta_names + (["X0"] if m.x0_estimated and cfg.x0_segment is None else [])
+    m.theta_vars = [getattr(b, p) for p in theta_names]
+    if m.x0_estimated and cfg.x0_segment is None:
+        m.theta_vars.append(m.X0_seg[0])
+    m.nuisance_names = ["T_t0", "X_f0", "X_hist0"]
+    m.nuisance_vars = [b.T_t[t0], b.X_f[t0], m.X_hist0]
+    if m.x0_estimated and cfg.x0_segment is not None:
+        m.nuisance_names += [f"X0[{k}]" for k in range(len(m.x0_segments))]
+        m.nuisance_vars += [m.X0_seg[k] for k in range(len(m.x0_segments))]
+
+    # residuals: measurements as data, model outputs at the sample points
+    sig = dict(cfg.sigma)
+    skip = {o: set(skip_rows.get(o, ())) if skip_rows else set() for o in OUTPUTS}
+    m.residual_index = [(o, k) for o in OUTPUTS for k in range(n_fit) if k not in skip[o]]
+    meas = {o: df[o].to_numpy() for o in OUTPUTS}
+    m.n_obs = len(m.residual_index)
+
+    @m.Expression(m.residual_index, doc="weighted residuals (y_meas - y) / sigma")
+    def residual(m, o, k):
+        var = getattr(m.dryer, o)[m.points[k]]
+        return (meas[o][k] - var / _units(var)) / sig[o]
+
+    # Phi / N_obs: O(1) at the optimum whatever the log's length, which keeps
+    # Ipopt's tolerances meaningful; the covariance multiplies N_obs back.
+    m.obj = pyo.Objective(expr=sum(m.residual[i] ** 2 for i in m.residual_index)
+                          / max(m.n_obs, 1))
+    return m
+
+
+def _fix_dofs(m, fixed: bool):
+    for v in m.theta_vars + m.nuisance_vars:
+        if fixed:
+            v.fix()
+        else:
+            v.unfix()
+
+
+def _solve(m, options: dict, want_nlp: bool = False):
+    """Solve with cyipopt; returns (results, nlp or None, iterations)."""
+    iters = [0]
+
+    def count(nlp, alg_mod, iter_count, *rest):
+        iters[0] = iter_count
+        return True
+
+    opt = solver.ipopt(options)
+    results = opt.solve(m, load_solutions=True, return_nlp=want_nlp, intermediate_callback=count)
+    nlp = None
+    if want_nlp:
+        results, nlp = results
+    return results, nlp, iters[0]
+
+
+def _ok(results) -> bool:
+    return results.solver.termination_condition in (TerminationCondition.optimal,
+                                                    TerminationCondition.locallyOptimal)
+
+
+def _simulated_model(df, params, cfg, n_fit, skip, options):
+    """Build the fit model and simulate it at ``params`` (every dof fixed).
+
+    Returns (model, timings) with the build, init and simulate wall times.
+    """
+    t0 = _time.perf_counter()
+    m = build_fit_model(df, params, cfg, n_fit, skip)
+    t_built = _time.perf_counter()
+    ss = initialize_from_steady_state(m.dryer, params, cfg.dryer, fix_initial=True)
+    m.X_hist0.set_value(ss["X"])
+    t_init = _time.perf_counter()
+    _fix_dofs(m, True)
+    results, _, _ = _solve(m, options)
+    if not _ok(results):
+        raise FitError(f"simulating the model at the initial guess failed "
+                       f"({results.solver.message}); check the log's inputs and --fix values")
+    return m, {"build_s": t_built - t0, "init_s": t_init - t_built,
+               "simulate_s": _time.perf_counter() - t_init}
+
+
+def predict_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig()) -> pd.DataFrame:
+    """Simulate the dryer block over a log's inputs, from the steady state of its first row.
+
+    The same model and input convention as the fit (positions drive it, X0
+    at ``params.operating.X0``): use it to check fitted parameters on
+    another log, or to make a model log of any length.
+
+    Parameters
+    ----------
+    df : log (or inputs with the log's input columns and ``time_s``); output
+        columns, if present, are copied as the measurements.
+    params : parameter set.
+    cfg : block options (``dryer``, ``solver_options``).
+
+    Returns
+    -------
+    DataFrame as :attr:`FitResult.trajectory` (all rows "fit"); ``<y>_meas``
+    is NaN where ``df`` has no such column.
+    """
+    df = df.copy()
+    for o in OUTPUTS:
+        if o not in df:
+            df[o] = np.nan
+    options = {**FIT_SOLVER_OPTIONS, **dict(cfg.solver_options)}
+    cfg = FitConfig(params=(), dryer=cfg.dryer, solver_options=cfg.solver_options)
+    no_residuals = {o: range(len(df)) for o in OUTPUTS}
+    m, _ = _simulated_model(df, params, cfg, len(df), no_residuals, options)
+    return trajectory(m, df)
+
+
+def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
+            info: LogInfo | None = None, fixed: dict | None = None) -> FitResult:
+    """Fit the model parameters to a plant log.
+
+    Parameters
+    ----------
+    df : validated log (:func:`mdfpyomo.logs.read_log`); ``X0_true`` and
+        other truth columns are never read.
+    params : parameter set: the constants of the model, the nominal X0 and
+        the initial guesses of the estimated parameters.
+    cfg : what to estimate and how.
+    info : what :func:`read_log` filled (filled outputs are not fitted).
+    fixed : values to hold instead of ``params`` (``--fix``), name -> value.
+
+    Returns
+    -------
+    FitResult
+
+    Raises
+    ------
+    ParameterError
+        For a bad configuration (a parameter both fixed and estimated).
+    FitError
+        If Ipopt fails on the simulation at the initial guess or on the fit.
+    """
+    from mdfpyomo.estimation.covariance import reduced_hessian_covariance
+
+    t_start = _time.perf_counter()
+    fixed = dict(fixed or {})
+    both = [p for p in cfg.params if p in fixed]
+    if both:
+        raise ParameterError(f"{both[0]!r} is both estimated (--params) and fixed (--fix)")
+    params = with_overrides(params, fixed)
+    n = len(df)
+    n_hold = int(round(cfg.holdout * n))
+    n_fit = n - n_hold
+    if n_fit < 12:
+        raise ParameterError(f"--holdout {cfg.holdout:g} leaves only {n_fit} samples to fit")
+
+    guess = initial_guess(df.iloc[:n_fit], params)
+    start = {p: guess[p] for p in ("K_f", "K_T") if p in cfg.params and p not in fixed}
+    params0 = with_overrides(params, start)
+    skip = info.filled_outputs if info is not None else None
+    options = {**FIT_SOLVER_OPTIONS, **dict(cfg.solver_options)}
+    m, timings = _simulated_model(df, params0, cfg, n_fit, skip, options)
+    t_sim = _time.perf_counter()
+    # 2) the least squares
+    _fix_dofs(m, False)
+    results, nlp, iterations = _solve(m, options, want_nlp=True)
+    status = str(results.solver.message)
+    if not _ok(results):
+        raise FitError(f"the fit did not converge: Ipopt stopped with "
+                       f"{results.solver.termination_condition} ({status})")
+    t_solved = _time.perf_counter()
+
+    phi = pyo.value(m.obj) * m.n_obs
+    dof_vars = m.theta_vars + m.nuisance_vars
+    dof_names = m.theta_names + m.nuisance_names
+    cov = reduced_hessian_covariance(nlp, dof_vars, dof_names, obj_scale=m.n_obs,
+                                     phi=phi, n_obs=m.n_obs, n_theta=len(m.theta_vars))
+    t_cov = _time.perf_counter()
+
+    values = {name: float(pyo.value(v)) for name, v in zip(m.theta_names, m.theta_vars)}
+    nuisance = {name: float(pyo.value(v)) for name, v in zip(m.nuisance_names, m.nuisance_vars)}
+    if m.x0_estimated and cfg.x0_segment is not None:
+        nuisance["X0_segments_s"] = [list(s) for s in m.x0_segments]
+
+    traj = trajectory(m, df)
+    rmse, hold = {}, {}
+    for o in OUTPUTS:
+        err = traj[f"{o}_meas"] - traj[f"{o}_pred"]
+        keep = np.ones(n, dtype=bool)
+        if skip and o in skip:
+            keep[list(skip[o])] = False
+        fit_rows = keep & (traj["part"] == "fit").to_numpy()
+        hold_rows = keep & (traj["part"] == "holdout").to_numpy()
+        rmse[o] = float(np.sqrt(np.mean(err[fit_rows] ** 2)))
+        if hold_rows.any():
+            hold[o] = float(np.sqrt(np.mean(err[hold_rows] ** 2)))
+
+    stiction = {}
+    warnings = list(cov.warnings)
+    if "f_s" in cfg.params:
+        stiction = estimate_stiction(df.iloc[:n_fit])
+        vals = [s["value"] for s in stiction.values() if s["value"] is not None]
+        if vals:
+            lo = max(s["lower"] for s in stiction.values() if s["value"] is not None)
+            hi = min(s["upper"] for s in stiction.values() if s["value"] is not None)
+            values["f_s"] = float(np.mean(vals))
+            cov.std["f_s"] = None
+            cov.ci95["f_s"] = [lo, hi]
+        else:
+            warnings.append("f_s is not identifiable from this log: no flap ever stuck "
+                            "(every command change exceeded the stiction band)")
+    wall = _time.perf_counter() - t_start
+    return FitResult(
+        values=values, std=cov.std, ci95=cov.ci95, correlation=cov.correlation,
+        nuisance=nuisance, rmse=rmse, holdout_rmse=hold, n_samples=n, n_fit=n_fit,
+        objective=float(phi), sigma_scale=cov.sigma_scale, iterations=int(iterations),
+        wall_time_s=wall,
+        timings={**timings, "solve_s": t_solved - t_sim, "covariance_s": t_cov - t_solved},
+        solver_status=status, warnings=tuple(warnings), trajectory=traj,
+        fixed={k: params.get(k) for k in ESTIMABLE
+               if k != "f_s" and k not in cfg.params},
+        stiction=stiction, log=info.as_dict() if info is not None else {})
+
+
+def trajectory(m, df: pd.DataFrame) -> pd.DataFrame:
+    """Measured and model outputs at the sample points of a solved fit model."""
+    b = m.dryer
+    out = pd.DataFrame({"time_s": df["time_s"].to_numpy(),
+                        "part": np.where(np.arange(len(df)) < m.n_fit, "fit", "holdout")})
+    for o in OUTPUTS:
+        out[f"{o}_meas"] = df[o].to_numpy()
+        out[f"{o}_pred"] = [pyo.value(getattr(b, o)[t]) for t in m.points]
+    return out
