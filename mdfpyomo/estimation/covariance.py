@@ -64,6 +64,8 @@ class Covariance:
     sigma_scale : s = sqrt(Phi / (N_obs - n_d)).
     eigenvalues : of the value-scaled reduced Hessian of theta.
     warnings : one line per identifiability problem.
+    nuisance_std : standard errors of the other degrees of freedom (initial
+        state, X0 segments), name -> value.
     """
 
     names: list
@@ -74,6 +76,7 @@ class Covariance:
     sigma_scale: float
     eigenvalues: list
     warnings: list
+    nuisance_std: dict
 
 
 def _full_hessian(nlp) -> sp.csr_matrix:
@@ -191,5 +194,8 @@ def reduced_hessian_covariance(nlp, dof_vars, dof_names, obj_scale: float, phi: 
                        for j, bname in enumerate(names)} for i, a in enumerate(names)}
     for i, a in enumerate(names):
         correlation[a][a] = 1.0
+    all_std = np.sqrt(np.clip(np.diag(C_all), 0.0, None))
+    nuisance_std = {n: float(all_std[i]) for i, n in enumerate(dof_names) if i >= n_theta}
     return Covariance(names=names, matrix=C, std=std, ci95=ci95, correlation=correlation,
-                      sigma_scale=float(np.sqrt(s2)), eigenvalues=eig_list, warnings=warnings)
+                      sigma_scale=float(np.sqrt(s2)), eigenvalues=eig_list, warnings=warnings,
+                      nuisance_std=nuisance_std)

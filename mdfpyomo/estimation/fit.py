@@ -11,11 +11,14 @@ gaps) and the measured outputs y in {X_f, T_in, T_out, F_in}::
     min_theta,z0  Phi = sum_{k in F} sum_y ((y_k^meas - y(t_k; theta, z0)) / sigma_y)^2
     s.t.          the dryer block (4)-(16) over [t_0, t_{n-1}]
 
-- theta: the unknown parameters, by default K_f, K_T, gamma1; any of
-  ``tau``, ``U`` and ``X0`` may be added.  X0 (unmeasured) is otherwise held
-  at the operating point's nominal value (or at ``--fix X0=...``); estimated,
-  it is a constant, or piecewise constant over segments of
-  ``FitConfig.x0_segment`` s ("slowly varying").
+- theta: the unknown parameters, by default K_f, K_T, gamma1 and the
+  unmeasured inlet moisture X0 as one constant; ``tau`` and ``U`` may be
+  added.  X0 is estimated by default because a wrong X0 biases the others
+  (held 4 points off nominal on a model log, it moved K_f, K_T and gamma1
+  by 3-5 %, while estimated together they all came within 0.1 %);
+  ``FitConfig.x0 = "nominal"`` (``--x0 nominal``) or ``--fix X0=...`` holds
+  it instead, and ``FitConfig.x0_segment`` makes it piecewise constant over
+  segments ("slowly varying"; the segment values are nuisance unknowns).
 - z0: the unknown initial state, always estimated: the wall temperature
   T_t(t_0), the cyclone state X_f(t_0) and the delay history, a constant
   X_hist0 = X(t) for t_0 - 25 s <= t < t_0 (the plant's X before the log).
@@ -45,6 +48,7 @@ The uncertainty of theta is in :mod:`mdfpyomo.estimation.covariance`.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time as _time
 from dataclasses import dataclass, field
@@ -98,7 +102,11 @@ class FitConfig:
         the fit and predicted.
     sigma : measurement noise standard deviation per output (log units:
         degC, kg/s, %); the weights are 1/sigma^2.
-    x0_segment : with ``X0`` estimated: None for a constant X0, or the
+    x0 : the unmeasured inlet moisture X0: ``"constant"`` (default) estimates
+        one constant over the log, ``"nominal"`` holds it at the operating
+        point's value (or at a ``fixed`` X0).  ``X0`` in ``params`` means
+        ``"constant"`` too.
+    x0_segment : with X0 estimated: None for a constant X0, or the
         length of the segments over which X0 is piecewise constant, s.
     solver_options : extra Ipopt options (name, value) pairs.
     dryer : dryer block options.
@@ -107,6 +115,7 @@ class FitConfig:
     params: tuple = DEFAULT_PARAMS
     holdout: float = 0.0
     sigma: tuple = tuple(MEASUREMENT_NOISE_STD.items())
+    x0: str = "constant"
     x0_segment: float | None = None
     solver_options: tuple = ()
     dryer: DryerConfig = DryerConfig()
@@ -124,6 +133,8 @@ class FitConfig:
         for o in OUTPUTS:
             if o not in sig or not sig[o] > 0:
                 raise ParameterError(f"noise level of {o} must be positive")
+        if self.x0 not in ("constant", "nominal"):
+            raise ParameterError(f"x0 must be 'constant' or 'nominal', not {self.x0!r}")
         if self.x0_segment is not None and not self.x0_segment >= SAMPLE_TIME:
             raise ParameterError(f"--x0-segment must be at least {SAMPLE_TIME:g} s")
 
@@ -138,6 +149,7 @@ class FitResult:
     std, ci95 : standard errors and 95 % intervals of ``values`` (name ->).
     correlation : name -> name -> correlation of the estimates.
     nuisance : estimated initial state and X0 profile (name -> value).
+    nuisance_std : their standard errors (name -> value).
     rmse, holdout_rmse : root-mean-square error per output on the fitted and
         the held-out rows (log units).
     n_samples, n_fit : rows of the log, rows fitted.
@@ -161,6 +173,7 @@ class FitResult:
     ci95: dict
     correlation: dict
     nuisance: dict
+    nuisance_std: dict
     rmse: dict
     holdout_rmse: dict
     n_samples: int
@@ -459,6 +472,11 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
     if both:
         raise ParameterError(f"{both[0]!r} is both estimated (--params) and fixed (--fix)")
     params = with_overrides(params, fixed)
+    # X0 is unmeasured: estimated (as the MHE does online) unless held
+    if cfg.x0 == "constant" and "X0" not in fixed and "X0" not in cfg.params:
+        cfg = dataclasses.replace(cfg, params=tuple(cfg.params) + ("X0",))
+    if cfg.x0_segment is not None and "X0" not in cfg.params:
+        raise ParameterError("an X0 segment length needs X0 estimated (not held by --fix X0)")
     n = len(df)
     n_hold = int(round(cfg.holdout * n))
     n_fit = n - n_hold
@@ -508,6 +526,12 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
 
     stiction = {}
     warnings = list(cov.warnings)
+    for name, var in zip(m.theta_names, m.theta_vars):
+        lb, ub = var.bounds
+        for bound, side in ((lb, "lower"), (ub, "upper")):
+            if bound is not None and abs(var.value - bound) <= 1e-6 * max(1.0, abs(bound)):
+                warnings.append(f"{name} ended at its {side} bound {bound:g}: the log does not "
+                                "determine it (fix it with --fix)")
     if "f_s" in cfg.params:
         stiction = estimate_stiction(df.iloc[:n_fit])
         vals = [s["value"] for s in stiction.values() if s["value"] is not None]
@@ -523,7 +547,7 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
     wall = _time.perf_counter() - t_start
     return FitResult(
         values=values, std=cov.std, ci95=cov.ci95, correlation=cov.correlation,
-        nuisance=nuisance, rmse=rmse, holdout_rmse=hold, n_samples=n, n_fit=n_fit,
+        nuisance=nuisance, nuisance_std=cov.nuisance_std, rmse=rmse, holdout_rmse=hold, n_samples=n, n_fit=n_fit,
         objective=float(phi), sigma_scale=cov.sigma_scale, iterations=int(iterations),
         wall_time_s=wall,
         timings={**timings, "solve_s": t_solved - t_sim, "covariance_s": t_cov - t_solved},

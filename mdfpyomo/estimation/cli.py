@@ -1,0 +1,114 @@
+"""The ``mdfpyomo fit`` sub-command: least-squares fit of a plant log.
+
+::
+
+    mdfpyomo fit LOG.csv [--params K_f K_T gamma1 ...] [--holdout FRACTION]
+                 [--fix NAME=VALUE ...] [--fill-gaps SECONDS] [--x0 constant|nominal]
+                 [--x0-segment SECONDS]
+                 [--sigma OUTPUT=STD ...] [--base-params FILE.toml]
+                 --out FIT.json [--plot FIT.png] [--out-params FILE.toml]
+
+A bad log or option is a one-line ``mdfpyomo: error: ...`` with exit code 2
+(``LogError`` / ``ParameterError``, turned into that by ``mdfpyomo.cli``);
+a fit that Ipopt cannot solve is a one-line error with exit code 1.
+"""
+
+from __future__ import annotations
+
+import sys
+
+from mdfpyomo.parameters import ParameterError
+
+
+def add_parser(subparsers) -> None:
+    """Add the ``fit`` sub-command to the ``mdfpyomo`` parser."""
+    from mdfpyomo.estimation.fit import DEFAULT_PARAMS, ESTIMABLE
+
+    p = subparsers.add_parser(
+        "fit", help="fit model parameters to a plant log (least squares, confidence intervals)",
+        description="Least-squares fit of the grey-box model to a plant log: the logged flap "
+                    "positions and disturbances drive the model, X_f, T_in, T_out and F_in are "
+                    "fitted with weights 1/sigma^2.")
+    p.add_argument("log", metavar="LOG.csv", help="plant log (docs/logs.md schema)")
+    p.add_argument("--params", nargs="+", default=list(DEFAULT_PARAMS), metavar="NAME",
+                   help=f"parameters to estimate (default: {' '.join(DEFAULT_PARAMS)}; "
+                        f"estimable: {', '.join(ESTIMABLE)})")
+    p.add_argument("--holdout", type=float, default=0.0, metavar="FRACTION",
+                   help="keep the last FRACTION of the log out of the fit and predict it")
+    p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
+                   help="hold a parameter at VALUE (repeatable), e.g. --fix X0=48")
+    p.add_argument("--fill-gaps", type=float, default=None, metavar="SECONDS",
+                   help="bridge gaps of at most SECONDS in the log (default: a gap is an error)")
+    p.add_argument("--x0", choices=("constant", "nominal"), default="constant",
+                   help="the unmeasured inlet moisture X0: estimate one constant (default) or "
+                        "hold it at the operating point's value (or --fix X0=VALUE)")
+    p.add_argument("--x0-segment", type=float, default=None, metavar="SECONDS",
+                   help="estimate X0 piecewise constant over segments of SECONDS "
+                        "(slowly varying; default: one constant)")
+    p.add_argument("--sigma", action="append", default=[], metavar="OUTPUT=STD",
+                   help="noise standard deviation of an output, log units (repeatable; "
+                        "defaults: T_in 0.5, T_out 0.3, F_in 0.3, X_f 0.05)")
+    p.add_argument("--base-params", metavar="FILE.toml", default=None,
+                   help="parameter file with the model constants and initial guesses "
+                        "(default: nominal)")
+    p.add_argument("--out", required=True, metavar="FIT.json", help="fit report (JSON)")
+    p.add_argument("--plot", metavar="FIT.png", default=None,
+                   help="figure of measured vs predicted outputs")
+    p.add_argument("--out-params", metavar="FILE.toml", default=None,
+                   help="write the fitted parameters as a TOML the model loads")
+    p.set_defaults(func=run)
+
+
+def _parse_sigma(items: list[str]) -> dict[str, float]:
+    from mdfpyomo.logs import MEASUREMENT_NOISE_STD
+
+    sigma = dict(MEASUREMENT_NOISE_STD)
+    for text in items:
+        name, eq, value = text.partition("=")
+        name = name.strip()
+        if not eq or name not in sigma:
+            raise ParameterError(f"--sigma {text!r}: expected OUTPUT=STD with OUTPUT one of "
+                                 f"{', '.join(sigma)}")
+        try:
+            v = float(value)
+        except ValueError:
+            raise ParameterError(f"--sigma {text!r}: {value!r} is not a number") from None
+        if not v > 0:
+            raise ParameterError(f"--sigma {text!r}: the standard deviation must be positive")
+        sigma[name] = v
+    return sigma
+
+
+def run(args) -> int:
+    """Run ``mdfpyomo fit``; returns the exit code."""
+    from mdfpyomo.estimation import report
+    from mdfpyomo.estimation.fit import FitConfig, FitError, fit_log
+    from mdfpyomo.logs import read_log
+    from mdfpyomo.parameters import load_parameters, parse_assignment
+
+    fixed = dict(parse_assignment(text) for text in args.fix)
+    cfg = FitConfig(params=tuple(args.params), holdout=args.holdout,
+                    sigma=tuple(_parse_sigma(args.sigma).items()),
+                    x0=args.x0, x0_segment=args.x0_segment)
+    if args.x0_segment is not None and args.x0 == "nominal":
+        raise ParameterError("--x0-segment estimates X0: it cannot go with --x0 nominal")
+    params = load_parameters(args.base_params)
+    df, info = read_log(args.log, fill_gaps=args.fill_gaps)
+    if info.n_filled:
+        cols = ", ".join(f"{c} {n}" for c, n in info.filled.items())
+        print(f"{args.log}: filled {info.n_filled} samples ({cols})")
+    try:
+        result = fit_log(df, params, cfg, info, fixed=fixed)
+    except FitError as exc:
+        print(f"mdfpyomo: error: {args.log}: {exc}", file=sys.stderr)
+        return 1
+    report.write_json(result, cfg, args.out)
+    print(report.table(result))
+    print(f"wrote {args.out}")
+    if args.plot:
+        report.plot(result, args.plot, title=str(args.log))
+        print(f"wrote {args.plot}")
+    if args.out_params:
+        report.write_params_toml(result, args.out_params, source=str(args.log))
+        print(f"wrote {args.out_params}")
+    return 0
