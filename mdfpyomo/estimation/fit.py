@@ -493,7 +493,8 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
     # 2) the least squares
     _fix_dofs(m, False)
     results, nlp, iterations = _solve(m, options, want_nlp=True)
-    status = str(results.solver.message)
+    status = results.solver.message
+    status = status.decode() if isinstance(status, bytes) else str(status)
     if not _ok(results):
         raise FitError(f"the fit did not converge: Ipopt stopped with "
                        f"{results.solver.termination_condition} ({status})")
@@ -534,11 +535,18 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
                                 "determine it (fix it with --fix)")
     if "f_s" in cfg.params:
         stiction = estimate_stiction(df.iloc[:n_fit])
-        vals = [s["value"] for s in stiction.values() if s["value"] is not None]
-        if vals:
-            lo = max(s["lower"] for s in stiction.values() if s["value"] is not None)
-            hi = min(s["upper"] for s in stiction.values() if s["value"] is not None)
-            values["f_s"] = float(np.mean(vals))
+        seen = [s for s in stiction.values() if s["value"] is not None]
+        if seen:
+            # one f_s for both flaps (the paper's 0.5 %): the intersection of
+            # the per-flap brackets; if they do not overlap the flaps differ
+            lo = max(s["lower"] for s in seen)
+            hi = min(s["upper"] for s in seen)
+            if lo <= hi:
+                values["f_s"] = 0.5 * (lo + hi)
+            else:
+                values["f_s"] = float(np.mean([s["value"] for s in seen]))
+                lo, hi = min(s["lower"] for s in seen), max(s["upper"] for s in seen)
+                warnings.append("the two flaps have different stiction bands: see 'stiction'")
             cov.std["f_s"] = None
             cov.ci95["f_s"] = [lo, hi]
         else:
