@@ -11,7 +11,12 @@ import pyomo.environ as pyo
 from pyomo.opt import TerminationCondition
 
 #: Options used for every solve unless the caller overrides them.
-DEFAULT_OPTIONS = {"tol": 1e-8, "max_iter": 500, "print_level": 0, "sb": "yes"}
+#: ``mumps_scaling = 0``: with MUMPS's default automatic scaling the first
+#: factorisation of a collocated horizon of more than ~400 elements did not
+#: finish in minutes (measured: 500 elements hung > 40 s, 2880 elements
+#: solve in 11 s with the scaling off); the equations are scaled by hand.
+DEFAULT_OPTIONS = {"tol": 1e-8, "max_iter": 500, "print_level": 0, "sb": "yes",
+                   "mumps_scaling": 0}
 
 
 class SolverUnavailable(RuntimeError):
