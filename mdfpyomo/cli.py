@@ -42,70 +42,81 @@ def _add_simulate(sub) -> None:
     p.add_argument("--duration", type=float, default=3600.0, metavar="SECONDS",
                    help="length of a generated excitation, s (default 3600)")
     p.add_argument("--seed", type=int, default=0, help="seed of excitation and noise")
+    p.add_argument("--disturbance-steps", action="store_true",
+                   help="also step q_f, T_hot and X0 at random in a generated excitation")
+    p.add_argument("--fine-moves", type=float, default=0.0, metavar="PERCENT",
+                   help="add seeded flap moves of up to PERCENT (to show stiction; pde only)")
     p.add_argument("--noise", action="store_true", help="add seeded measurement noise")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="override a parameter (repeatable), e.g. --set K_f=12.5")
-    p.add_argument("--params", metavar="FILE.toml", help="parameter file (default: nominal)")
-    p.add_argument("--actuator", choices=("perfect", "sticky", "kano"), default="perfect",
-                   help="flap actuator of the PDE plant")
+                   help="override a parameter (repeatable): a model parameter with --plant "
+                        "model, a plant parameter with --plant pde, the operating point with both")
+    p.add_argument("--params", metavar="FILE.toml", help="model parameter file (default: nominal)")
+    p.add_argument("--plant-params", metavar="FILE.toml",
+                   help="plant parameter file (default: data/parameters/plant.toml)")
+    p.add_argument("--actuator", choices=("perfect", "sticky", "kano"), default=None,
+                   help="flap actuator of the PDE plant (default sticky)")
     p.add_argument("--scenario", choices=("steps", "noise"), default=None,
                    help="disturbance scenario of the PDE plant")
     p.add_argument("--out", required=True, metavar="LOG.csv", help="output plant log")
     p.set_defaults(func=_run_simulate)
 
 
-def _split_overrides(assignments: list[str]):
+def _split_overrides(assignments: list[str]) -> tuple[dict, dict]:
+    """``--set`` texts -> (operating-point and model overrides, other NAME -> text)."""
     from mdfpyomo.parameters import parameter_names, parse_assignment
 
-    model_over, other = {}, {}
+    known, other = {}, {}
     for text in assignments:
-        if "=" in text and text.partition("=")[0].strip() in parameter_names():
-            name, value = parse_assignment(text)
-            model_over[name] = value
+        name, sep, value = text.partition("=")
+        if not sep:
+            raise ParameterError(f"--set {text!r}: expected NAME=VALUE")
+        if name.strip() in parameter_names():
+            known.update([parse_assignment(text)])
         else:
-            if "=" not in text:
-                raise ParameterError(f"--set {text!r}: expected NAME=VALUE")
-            name, _, value = text.partition("=")
             other[name.strip()] = value.strip()
-    return model_over, other
+    return known, other
 
 
 def _run_simulate(args) -> int:
     from mdfpyomo.excitation import make_inputs, read_inputs
     from mdfpyomo.logs import write_log
-    from mdfpyomo.parameters import load_parameters, with_overrides
+    from mdfpyomo.parameters import OperatingPoint, load_parameters, with_overrides
 
-    model_over, other = _split_overrides(args.set)
-    params = load_parameters(args.params)
+    known, other = _split_overrides(args.set)
     if args.duration <= 0:
         raise UsageError(f"--duration must be positive, got {args.duration:g}")
+    operating_names = set(OperatingPoint.__dataclass_fields__)
     if args.plant == "model":
         if other:
             name = next(iter(other))
             raise ParameterError(f"--set {name}=...: unknown parameter {name!r} of the model")
-        if args.actuator != "perfect" or args.scenario:
-            raise UsageError("--actuator and --scenario apply to --plant pde only")
-        params = with_overrides(params, model_over)
-        inputs = (read_inputs(args.inputs, params.operating) if args.inputs else
-                  make_inputs(params.operating, args.duration, args.excitation, args.seed))
+        for flag, given in (("--actuator", args.actuator), ("--scenario", args.scenario),
+                            ("--plant-params", args.plant_params),
+                            ("--fine-moves", args.fine_moves)):
+            if given:
+                raise UsageError(f"{flag} applies to --plant pde only")
+        params = with_overrides(load_parameters(args.params), known)
+    else:
+        # the plant shares only the operating point with the model; any other
+        # name is the plant's own (some, like C_pf, exist in both files)
+        params = with_overrides(load_parameters(args.params),
+                                {k: v for k, v in known.items() if k in operating_names})
+        plant_over = {**{k: v for k, v in known.items() if k not in operating_names}, **other}
+    inputs = (read_inputs(args.inputs, params.operating) if args.inputs else
+              make_inputs(params.operating, args.duration, args.excitation, args.seed,
+                          disturbance_steps=args.disturbance_steps))
+    if args.plant == "model":
         from mdfpyomo.model.simulate import simulate_model
 
         df = simulate_model(inputs, params, noise=args.noise, seed=args.seed)
     else:
-        try:
-            from mdfpyomo.plant.cli_support import simulate_pde
-        except ImportError:
-            raise UsageError("--plant pde: the plant simulator is not installed") from None
-        params = with_overrides(params, {k: v for k, v in model_over.items()
-                                         if k in ("a_c", "a_f", "q_f", "T_amb", "W_amb",
-                                                  "T_hot", "X0", "X_fR")})
-        inputs = (read_inputs(args.inputs, params.operating) if args.inputs else
-                  make_inputs(params.operating, args.duration, args.excitation, args.seed,
-                              disturbance_steps=False))
-        plant_over = {**{k: v for k, v in model_over.items()
-                         if k not in params.operating.__dataclass_fields__}, **other}
-        df = simulate_pde(inputs, plant_over, actuator=args.actuator, scenario=args.scenario,
-                          noise=args.noise, seed=args.seed)
+        from mdfpyomo.plant.cli_support import add_fine_moves, simulate_pde
+
+        if args.fine_moves:
+            inputs = add_fine_moves(inputs, args.fine_moves, args.seed)
+        df = simulate_pde(inputs, plant_over, actuator=args.actuator or "sticky",
+                          scenario=args.scenario, noise=args.noise, seed=args.seed,
+                          op=params.operating, plant_params=args.plant_params)
     write_log(df, args.out)
     print(f"wrote {args.out}: {len(df)} samples, {df['time_s'].iloc[-1]:g} s")
     return 0

@@ -20,7 +20,6 @@ from mdfpyomo.logs import LOG_COLUMNS, write_log
 from mdfpyomo.parameters import load_parameters
 from mdfpyomo.plant import (Plant, PlantParameterError, load_plant_parameters, scenario_table,
                             simulate_log, with_plant_overrides)
-from mdfpyomo.plant.__main__ import run as plant_main
 from mdfpyomo.plant.actuators import Kano, Perfect, Sticky
 from mdfpyomo.plant.cli_support import simulate_pde
 from mdfpyomo.plant.cyclone import Cyclone
@@ -62,8 +61,11 @@ def test_simulate_pde_rejects_bad_names_before_simulating():
         simulate_pde(inputs, {}, actuator="wobbly", scenario=None, noise=False, seed=0)
 
 
-def test_module_entry_exits_2_on_a_bad_set(tmp_path, capsys):
-    assert plant_main(["--set", "nope=1", "--out", str(tmp_path / "x.csv")]) == 2
+def test_simulate_pde_exits_2_on_a_bad_set(tmp_path, capsys):
+    from mdfpyomo.cli import main
+
+    assert main(["simulate", "--plant", "pde", "--duration", "20", "--set", "nope=1",
+                 "--out", str(tmp_path / "x.csv")]) == 2
     err = capsys.readouterr().err
     assert "nope" in err and err.count("\n") == 1
 

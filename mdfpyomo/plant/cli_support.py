@@ -24,7 +24,7 @@ from mdfpyomo.plant.simulator import simulate_log
 
 def simulate_pde(inputs_df: pd.DataFrame, overrides: dict, actuator: str = "sticky",
                  scenario: str | None = None, noise: bool = False, seed: int = 0,
-                 op=None) -> pd.DataFrame:
+                 op=None, plant_params=None) -> pd.DataFrame:
     """Simulate the PDE plant over an inputs table.
 
     Parameters
@@ -38,6 +38,7 @@ def simulate_pde(inputs_df: pd.DataFrame, overrides: dict, actuator: str = "stic
     seed : seed of the noise (and of the noise scenario).
     op : operating point (default: nominal.toml's); it only sets the
         nominal of disturbances missing from the table and X_fR.
+    plant_params : plant parameter file (default: data/parameters/plant.toml).
 
     Raises
     ------
@@ -48,7 +49,7 @@ def simulate_pde(inputs_df: pd.DataFrame, overrides: dict, actuator: str = "stic
         raise PlantParameterError(f"unknown actuator {actuator!r}; use {', '.join(ACTUATORS)}")
     if scenario is not None and scenario not in SCENARIOS:
         raise PlantParameterError(f"unknown scenario {scenario!r}; use {', '.join(SCENARIOS)}")
-    params = with_plant_overrides(load_plant_parameters(), dict(overrides))
+    params = with_plant_overrides(load_plant_parameters(plant_params), dict(overrides))
     op = op if op is not None else load_parameters().operating
     return simulate_log(inputs_df, params, actuator=actuator, noise=noise, seed=int(seed),
                         scenario=scenario, op=op)
