@@ -1,0 +1,78 @@
+"""The closed loop against the PDE plant: runner, fallback, files, command line."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mdfpyomo.logs import LOG_COLUMNS
+from mdfpyomo.loop.outputs import METRIC_KEYS
+from mdfpyomo.loop.runner import LoopConfig, run_loop
+from mdfpyomo.parameters import load_parameters
+
+P = load_parameters()
+
+
+def test_loop_survives_injected_solver_failures():
+    cfg = LoopConfig(method="perfect", duration=90.0, fail_steps=frozenset({2, 3, 9}),
+                     progress=False)
+    r = run_loop(cfg, P)
+    ts = r.timeseries
+    assert len(ts) == 18
+    assert r.metrics["solver_failures"] == 3
+    assert list(ts.index[~ts["nmpc_ok"]]) == [2, 3, 9]
+    assert np.isfinite(ts[["a_c_cmd", "a_f_cmd"]].to_numpy()).all()
+    # the solves after a failure succeed again
+    assert ts["nmpc_ok"].iloc[[4, 10]].all()
+    assert r.metrics["deadline_misses"] == 0
+
+
+def test_sticky_flaps_move_less_than_commanded():
+    r = run_loop(LoopConfig(method="nocomp", duration=400.0, progress=False), P)
+    ts = r.timeseries
+    # with model (1) the flap only moves when the command leaves the band
+    changed = np.abs(np.diff(ts["a_c_pos"])) > 1e-9
+    assert changed.sum() < (np.abs(np.diff(ts["a_c_cmd"])) > 1e-9).sum()
+    jumps = np.abs(np.diff(ts["a_c_pos"]))[changed]
+    assert (jumps > 0.5).all()
+    assert r.metrics["moves_a_c"] == changed.sum()
+
+
+def test_cli_loop_writes_timeseries_metrics_and_figure(tmp_path):
+    out = tmp_path / "run"
+    res = subprocess.run([sys.executable, "-m", "mdfpyomo.cli", "loop", "--method", "perfect",
+                          "--duration", "40", "--quiet", "--out", str(out)],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    ts = pd.read_csv(out / "timeseries.csv")
+    assert list(ts.columns[:len(LOG_COLUMNS)]) == list(LOG_COLUMNS)
+    for col in ("X_fR", "X0_hat", "gamma1_hat", "K_f_hat", "K_T_hat", "nmpc_wall_s",
+                "nmpc_ipopt_s", "nmpc_iter", "mhe_wall_s"):
+        assert col in ts.columns
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(METRIC_KEYS) <= set(metrics)
+    assert (out / "figure.png").stat().st_size > 10_000
+
+
+def test_cli_loop_rejects_a_bad_duration(tmp_path):
+    res = subprocess.run([sys.executable, "-m", "mdfpyomo.cli", "loop", "--duration", "1",
+                          "--out", str(tmp_path / "x")], capture_output=True, text=True)
+    assert res.returncode == 2 and "duration" in res.stderr and "Traceback" not in res.stderr
+
+
+@pytest.mark.slow
+def test_step_test_perfect_and_nocomp():
+    """The whole 1800 s step test (about 80 s per method)."""
+    perfect = run_loop(LoopConfig(method="perfect", progress=False), P)
+    nocomp = run_loop(LoopConfig(method="nocomp", progress=False), P)
+    for r in (perfect, nocomp):
+        assert r.metrics["solver_failures"] == 0
+        assert r.metrics["cpu_nmpc_max_s"] < 4.0
+    # sticky flaps move far less often than perfect ones
+    assert nocomp.metrics["moves_a_c"] < perfect.metrics["moves_a_c"] / 2
+    # the first window (before any step) is offset-free
+    e = (perfect.timeseries["X_f_true"] - perfect.timeseries["X_fR"]).to_numpy()
+    assert np.max(np.abs(e[54:60])) < 0.05
