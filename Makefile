@@ -8,7 +8,7 @@ setup:
 	@bash scripts/setup.sh
 
 demo: setup
-	$(PY) studies/open_loop/run.py --out results/open_loop
+	$(PY) studies/closed_loop/run.py --out results/closed_loop
 
 test: setup
 	.venv/bin/pytest -q
