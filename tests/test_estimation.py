@@ -183,3 +183,36 @@ def test_fit_cli_writes_report_figure_and_params(tmp_path, log_a, capsys):
     assert loaded.dryer.K_f == pytest.approx(rep["parameters"]["K_f"]["value"])
     assert loaded.operating.X0 == pytest.approx(rep["parameters"]["X0"]["value"])
     assert loaded.dryer.tau == load_parameters().dryer.tau
+
+
+def test_fit_model_units_are_consistent(log_a):
+    from pyomo.util.check_units import assert_units_consistent
+
+    from mdfpyomo.estimation.fit import build_fit_model
+
+    df, _ = read_log(log_a)
+    m = build_fit_model(df.iloc[:40], load_parameters(), FitConfig(params=("K_f", "X0"),
+                                                                    x0_segment=60.0), 30)
+    # the components the fit adds (pyomo.dae's own discretisation equations
+    # carry no time units, so the whole model is not checked here)
+    for comp in (m.obj, m.residual, m.X_hist_eqn, m.X0_seg_eqn):
+        assert_units_consistent(comp)
+    assert len(m.x0_segments) == 3
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["pde_steps_seed3", "pde_prbs_stepscenario_seed4"])
+def test_pde_plant_log_fits_and_predicts(name):
+    from mdfpyomo.parameters import DATA_DIR
+
+    path = DATA_DIR / "logs" / f"{name}.csv"
+    if not path.exists():
+        pytest.skip(f"{path} not generated")
+    df, info = read_log(path)
+    truth = [c for c in df.columns if c.endswith("_true") or c in ("d_f", "T_t_mean", "X_fR")]
+    result = fit_log(df.drop(columns=truth), load_parameters(), FitConfig(holdout=0.25), info)
+    assert "terminated successfully" in result.solver_status
+    # plant-model mismatch: well above the noise, but usable (docs/estimation.md)
+    assert result.holdout_rmse["X_f"] < 1.0
+    assert result.holdout_rmse["T_out"] < 3.0
+    assert result.wall_time_s < 120
