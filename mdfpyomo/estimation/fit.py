@@ -82,7 +82,8 @@ OUTPUTS = OUTPUT_COLUMNS
 #: (mumps_scaling=77 with permuting scaling) ran out of memory and took
 #: minutes per factorisation on horizons of 40 min and more (INFO(1) = -9,
 #: then restoration failure); scaling 8 (iterative row/column) solves a 2 h
-#: simulation in 3 iterations and 1 s.
+#: simulation in 3 iterations and 1 s.  (``mdfpyomo.solver`` now defaults to
+#: mumps_scaling=0, which also works; 8 is what the fit was measured with.)
 FIT_SOLVER_OPTIONS = {"tol": 1e-8, "max_iter": 200, "mumps_scaling": 8,
                       "mumps_permuting_scaling": 0}
 
