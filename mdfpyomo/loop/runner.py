@@ -33,7 +33,7 @@ import pandas as pd
 from mdfpyomo.control.nmpc import NMPC, NMPCConfig
 from mdfpyomo.estimation.mhe import MHE, MHEConfig
 from mdfpyomo.loop.metrics import loop_metrics
-from mdfpyomo.parameters import Parameters
+from mdfpyomo.parameters import OperatingPoint, Parameters, load_parameters
 from mdfpyomo.plant.disturbances import scenario_table
 from mdfpyomo.plant.parameters import PlantParameters, load_plant_parameters
 from mdfpyomo.plant.simulator import Plant
@@ -95,21 +95,25 @@ def scenario_events(plant_params: PlantParameters, duration: float) -> list[floa
 
 
 def run_loop(cfg: LoopConfig, params: Parameters,
-             plant_params: PlantParameters | None = None) -> LoopResult:
+             plant_params: PlantParameters | None = None,
+             plant_operating: OperatingPoint | None = None) -> LoopResult:
     """Run one closed loop.
 
     Parameters
     ----------
     cfg : the run.
-    params : the controller's model parameters (e.g. a fit's TOML).
+    params : the controller's model parameters (e.g. a fit's TOML); its
+        operating point's X0 is only the MHE's first estimate.
     plant_params : the plant's parameters (default data/parameters/plant.toml).
+    plant_operating : the plant's true operating point (default: the
+        nominal one of data/parameters/nominal.toml, whatever ``params`` says).
 
     Returns
     -------
     LoopResult.
     """
     pp = plant_params or load_plant_parameters()
-    op = params.operating
+    op = plant_operating or load_parameters().operating
     duration = cfg.duration or pp.scenario.t_end
     sc = scenario_table(cfg.scenario, op, pp, seed=cfg.seed, duration=duration)
     n = len(sc)

@@ -22,15 +22,17 @@ import pandas as pd  # noqa: E402
 
 from mdfpyomo.loop.outputs import METRIC_KEYS, write_run  # noqa: E402
 from mdfpyomo.loop.runner import LoopConfig, run_loop  # noqa: E402
-from mdfpyomo.parameters import load_parameters  # noqa: E402
+from mdfpyomo.parameters import DATA_DIR, load_parameters  # noqa: E402
 
 METHODS = ("perfect", "nocomp")
+#: The controller starts from the fit to a PDE-plant log (docs/estimation.md).
+FITTED = DATA_DIR / "parameters" / "fitted_pde.toml"
 
 
 def closed_loop_study(duration: float = 900.0, scenario: str = "steps", seed: int = 0,
                       params=None, methods=METHODS) -> dict:
     """Run every method; returns ``{method: LoopResult}``."""
-    params = params or load_parameters()
+    params = params or load_parameters(FITTED)
     return {m: run_loop(LoopConfig(method=m, scenario=scenario, duration=duration, seed=seed),
                         params) for m in methods}
 
@@ -69,11 +71,14 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=900.0, help="simulated time, s")
     ap.add_argument("--scenario", choices=("steps", "noise"), default="steps")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--params", default=str(FITTED),
+                    help="controller model parameters (default: the fit to a PDE log)")
     args = ap.parse_args(argv)
     out = Path(args.out)
     print(f"closed-loop study: {', '.join(METHODS)}; {args.scenario} scenario, "
           f"{args.duration:g} s each", flush=True)
-    results = closed_loop_study(args.duration, args.scenario, args.seed)
+    results = closed_loop_study(args.duration, args.scenario, args.seed,
+                                params=load_parameters(args.params))
     for m, r in results.items():
         write_run(r, out / m, title=f"{m}, {args.scenario}")
     table = metrics_table(results)
