@@ -2,7 +2,7 @@
 # everything up first (scripts/setup.sh: idempotent, fast when done).
 PY := .venv/bin/python
 
-.PHONY: setup demo test test-slow bench clean
+.PHONY: setup demo test test-slow open-loop bench clean
 
 setup:
 	@bash scripts/setup.sh
@@ -16,8 +16,14 @@ test: setup
 test-slow: setup
 	.venv/bin/pytest -q -m slow
 
+open-loop: setup
+	$(PY) studies/open_loop/run.py --out results/open_loop
+
 bench: setup
 	$(PY) benchmarks/model_build.py
+	$(PY) benchmarks/plant_step.py
+	$(PY) benchmarks/loop_step.py
+	$(PY) benchmarks/fit.py
 
 clean:
 	rm -rf results .pytest_cache
