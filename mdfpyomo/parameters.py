@@ -30,7 +30,8 @@ class ParameterError(ValueError):
 
 
 def _p(units: str, doc: str, positive: bool = True):
-    return field(metadata={"units": units, "doc": doc, "positive": positive})
+    return field(metadata={"units": units, "doc": doc,
+                           "kind": "positive" if positive else "any"})
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,7 @@ class Parameters:
 
     def _group_of(self, name: str):
         for group in (self.dryer, self.operating):
-            if name in _names(type(group)):
+            if name in field_names(type(group)):
                 return group
         raise ParameterError(
             f"unknown parameter {name!r}; known: {', '.join(parameter_names())}")
@@ -96,13 +97,14 @@ class Parameters:
 _GROUPS = {"dryer": DryerParameters, "operating": OperatingPoint}
 
 
-def _names(cls) -> list[str]:
+def field_names(cls) -> list[str]:
+    """Field names of a parameter dataclass, in declaration order."""
     return [f.name for f in dataclasses.fields(cls)]
 
 
 def parameter_names() -> list[str]:
     """All parameter names, in file order."""
-    return [n for cls in _GROUPS.values() for n in _names(cls)]
+    return [n for cls in _GROUPS.values() for n in field_names(cls)]
 
 
 def parameter_units(name: str) -> str:
@@ -114,28 +116,51 @@ def parameter_units(name: str) -> str:
     raise ParameterError(f"unknown parameter {name!r}")
 
 
-def _check_value(cls, name: str, value) -> float:
+#: What each ``kind`` of field metadata admits, and how the error says it.
+_KINDS = {
+    "positive": (lambda v: v > 0, "positive"),
+    "nonneg": (lambda v: v >= 0, "zero or positive"),
+    "fraction": (lambda v: 0 < v < 1, "strictly between 0 and 1"),
+    "int": (lambda v: v >= 1 and v == int(v), "a whole number >= 1"),
+    "any": (lambda v: True, "finite"),
+}
+
+
+def check_value(cls, name: str, value, error=None, label: str = "parameter") -> float:
+    """A field's value as a float, checked against its ``kind`` metadata.
+
+    Parameters
+    ----------
+    cls : the dataclass holding field ``name``.
+    value : number or numeric string.
+    error : exception class to raise (default :class:`ParameterError`).
+    label : how the message names the value ("parameter", "plant parameter").
+    """
+    error = error or ParameterError
     f = next(f for f in dataclasses.fields(cls) if f.name == name)
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ParameterError(f"parameter {name!r}: {value!r} is not a number") from None
+        raise error(f"{label} {name!r}: {value!r} is not a number") from None
     if not math.isfinite(v):
-        raise ParameterError(f"parameter {name!r}: {value!r} is not finite")
-    if f.metadata["positive"] and v <= 0:
-        raise ParameterError(
-            f"parameter {name!r} must be positive ({f.metadata['units']}), got {v:g}")
+        raise error(f"{label} {name!r}: {value!r} is not finite")
+    ok, need = _KINDS[f.metadata["kind"]]
+    if not ok(v):
+        raise error(f"{label} {name!r} must be {need} ({f.metadata['units']}), got {v:g}")
     return v
 
 
-def _build(cls, table: dict, source: str):
-    unknown = sorted(set(table) - set(_names(cls)))
+def build_group(cls, table: dict, source: str, group: str, error=None,
+                label: str = "parameter"):
+    """Build dataclass ``cls`` from a TOML table, every field present and valid."""
+    error = error or ParameterError
+    unknown = sorted(set(table) - set(field_names(cls)))
     if unknown:
-        raise ParameterError(f"{source}: unknown parameter {unknown[0]!r} in [{cls.__name__}]")
-    missing = [n for n in _names(cls) if n not in table]
+        raise error(f"{source}: unknown {label} {unknown[0]!r} in [{group}]")
+    missing = [n for n in field_names(cls) if n not in table]
     if missing:
-        raise ParameterError(f"{source}: missing parameter {missing[0]!r}")
-    return cls(**{n: _check_value(cls, n, table[n]) for n in _names(cls)})
+        raise error(f"{source}: missing {label} {missing[0]!r} in [{group}]")
+    return cls(**{n: check_value(cls, n, table[n], error, label) for n in field_names(cls)})
 
 
 def nominal_path() -> Path:
@@ -161,28 +186,32 @@ def load_parameters(path: str | Path | None = None) -> Parameters:
     -------
     Parameters
     """
-    nominal = _read_toml(nominal_path())
+    nominal = read_toml(nominal_path())
     if path is None:
         data = nominal
     else:
-        data = _read_toml(Path(path))
+        data = read_toml(Path(path))
         for key in data:
             if key not in _GROUPS:
                 raise ParameterError(f"{path}: unknown table [{key}]")
         data = {g: {**nominal.get(g, {}), **data.get(g, {})} for g in _GROUPS}
     src = str(path or nominal_path())
-    return Parameters(dryer=_build(DryerParameters, data.get("dryer", {}), src),
-                      operating=_build(OperatingPoint, data.get("operating", {}), src))
+    return Parameters(dryer=build_group(DryerParameters, data.get("dryer", {}), src, "dryer"),
+                      operating=build_group(OperatingPoint, data.get("operating", {}), src,
+                                            "operating"))
 
 
-def _read_toml(path: Path) -> dict:
+def read_toml(path: Path, error=None, what: str = "parameter file") -> dict:
+    """Read a TOML file; a missing or malformed file is a one-line ``error``."""
+    error = error or ParameterError
     try:
         with open(path, "rb") as fh:
             return tomllib.load(fh)
     except FileNotFoundError:
-        raise ParameterError(f"{path}: no such parameter file") from None
+        raise error(f"{path}: no such {what}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"{path}: not valid TOML ({exc})") from None
+        raise error(f"{path}: not valid TOML ({exc})") from None
+
 
 
 def with_overrides(params: Parameters, overrides: dict[str, float]) -> Parameters:
@@ -196,7 +225,7 @@ def with_overrides(params: Parameters, overrides: dict[str, float]) -> Parameter
     dryer, operating = params.dryer, params.operating
     for name, value in overrides.items():
         group = params._group_of(name)
-        v = _check_value(type(group), name, value)
+        v = check_value(type(group), name, value)
         if group is params.dryer:
             dryer = dataclasses.replace(dryer, **{name: v})
         else:
@@ -211,8 +240,8 @@ def parse_assignment(text: str) -> tuple[str, float]:
     name, _, value = text.partition("=")
     name = name.strip()
     for cls in _GROUPS.values():
-        if name in _names(cls):
-            return name, _check_value(cls, name, value.strip())
+        if name in field_names(cls):
+            return name, check_value(cls, name, value.strip())
     raise ParameterError(
         f"--set {text!r}: unknown parameter {name!r}; known: {', '.join(parameter_names())}")
 
@@ -229,7 +258,7 @@ def write_parameters_toml(values: dict[str, float], path: str | Path,
     """
     lines = [f"# {h}" for h in header.splitlines()] if header else []
     for group, cls in _GROUPS.items():
-        names = [n for n in _names(cls) if n in values]
+        names = [n for n in field_names(cls) if n in values]
         if names:
             lines.append(f"[{group}]")
             lines += [f"{n} = {float(values[n])!r}  # {parameter_units(n)}" for n in names]

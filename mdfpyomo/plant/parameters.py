@@ -27,12 +27,11 @@ prefix.  Values are SI unless the field's ``units`` metadata says otherwise
 from __future__ import annotations
 
 import dataclasses
-import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from mdfpyomo.parameters import DATA_DIR, ParameterError
+from mdfpyomo.parameters import (DATA_DIR, ParameterError, build_group, check_value,
+                                 field_names, read_toml)
 
 
 class PlantParameterError(ParameterError):
@@ -196,18 +195,14 @@ class PlantParameters:
         return getattr(getattr(self, _group_of(name)), name)
 
 
-def _names(cls) -> list[str]:
-    return [f.name for f in dataclasses.fields(cls)]
-
-
 def plant_parameter_names() -> list[str]:
     """All plant parameter names, in file order."""
-    return [n for cls in _GROUPS.values() for n in _names(cls)]
+    return [n for cls in _GROUPS.values() for n in field_names(cls)]
 
 
 def _group_of(name: str) -> str:
     for group, cls in _GROUPS.items():
-        if name in _names(cls):
+        if name in field_names(cls):
             return group
     raise PlantParameterError(
         f"unknown plant parameter {name!r}; known: {', '.join(plant_parameter_names())}")
@@ -220,24 +215,7 @@ def plant_parameter_units(name: str) -> str:
 
 
 def _check_value(cls, name: str, value) -> float:
-    f = next(f for f in dataclasses.fields(cls) if f.name == name)
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise PlantParameterError(
-            f"plant parameter {name!r}: {value!r} is not a number") from None
-    if not math.isfinite(v):
-        raise PlantParameterError(f"plant parameter {name!r}: {value!r} is not finite")
-    kind, units = f.metadata["kind"], f.metadata["units"]
-    bad = {"positive": v <= 0, "nonneg": v < 0, "fraction": not 0 < v < 1,
-           "int": v < 1 or v != int(v), "any": False}[kind]
-    if bad:
-        need = {"positive": "positive", "nonneg": "zero or positive",
-                "fraction": "strictly between 0 and 1",
-                "int": "a whole number >= 1"}[kind]
-        raise PlantParameterError(f"plant parameter {name!r} must be {need} ({units}), "
-                                  f"got {v:g}")
-    return v
+    return check_value(cls, name, value, PlantParameterError, "plant parameter")
 
 
 def plant_path() -> Path:
@@ -260,26 +238,13 @@ def load_plant_parameters(path: str | Path | None = None) -> PlantParameters:
         Unknown table or name, missing name, bad value.
     """
     path = Path(path) if path is not None else plant_path()
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise PlantParameterError(f"{path}: no such plant parameter file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise PlantParameterError(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(path, PlantParameterError, "plant parameter file")
     for key in data:
         if key not in _GROUPS:
             raise PlantParameterError(f"{path}: unknown table [{key}]")
-    groups = {}
-    for group, cls in _GROUPS.items():
-        table = data.get(group, {})
-        unknown = sorted(set(table) - set(_names(cls)))
-        if unknown:
-            raise PlantParameterError(f"{path}: unknown parameter {unknown[0]!r} in [{group}]")
-        missing = [n for n in _names(cls) if n not in table]
-        if missing:
-            raise PlantParameterError(f"{path}: missing parameter {missing[0]!r} in [{group}]")
-        groups[group] = cls(**{n: _check_value(cls, n, table[n]) for n in _names(cls)})
+    groups = {group: build_group(cls, data.get(group, {}), str(path), group,
+                                 PlantParameterError, "plant parameter")
+              for group, cls in _GROUPS.items()}
     return _validated(PlantParameters(**groups))
 
 
