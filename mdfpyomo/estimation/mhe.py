@@ -38,6 +38,7 @@ from mdfpyomo.logs import MEASUREMENT_NOISE_STD
 from mdfpyomo.model.discretization import (discretize, make_horizon, piecewise_constant_eqns,
                                            sample_index, sample_points)
 from mdfpyomo.model.dryer import DryerConfig, build_dryer
+from mdfpyomo.model.history import TimedValues
 from mdfpyomo.model.initialization import apply_values
 from mdfpyomo.model.steady_state import solve_steady_state, steady_values
 from mdfpyomo.parameters import Parameters
@@ -123,7 +124,7 @@ class MHE:
         self._sample_of = np.array([sample_index(m.time, t) for t in m.time])
         self._meas = None       # (N+1, 4) measurement window
         self._inputs = None     # (N+1, 6) input window (row j holds over sample j)
-        self._X = {}            # estimated X (%) by absolute time, for the delay
+        self._X = TimedValues(0.0)  # estimated X (%) by absolute time, for the delay
         self.time = 0.0         # absolute time of the window end
         self._started = False
 
@@ -191,19 +192,11 @@ class MHE:
             d.X0[t].set_value(est["X0"])
         self._meas = np.tile([measurement[o] for o in OUTPUTS], (self.cfg.N + 1, 1))
         self._inputs = np.tile([inputs[n] for n in INPUT_NAMES], (self.cfg.N + 1, 1))
-        self._X = {}
-        self._X_default = ss["X"]
+        self._X = TimedValues(ss["X"])
         self.time = -5.0
         self._priors = {"T_t": ss["T_t"], "X_f": measurement["X_f"], "X0": est["X0"],
                         "gamma1": est["gamma1"], "K_f": est["K_f"], "K_T": est["K_T"]}
         self._started = True
-
-    def _x_at(self, t_abs: float) -> float:
-        key = round(t_abs, 6)
-        if key in self._X:
-            return self._X[key]
-        near = [k for k in self._X if abs(k - key) < 1e-3]
-        return self._X[near[0]] if near else self._X_default
 
     def update(self, measurement: dict, inputs_last: dict) -> MHEResult:
         """One execution with the newest measurement.
@@ -235,7 +228,7 @@ class MHE:
         for j, n in enumerate(INPUT_NAMES):
             x[self._idx_inputs[n]] = self._inputs[self._sample_of, j]
         d = self.m.dryer
-        x[self._idx_hist] = [self._x_at(t_start + t - d.t_d) for t in self._hist_times]
+        x[self._idx_hist] = [self._X.get(t_start + t - d.t_d) for t in self._hist_times]
         for n, v in self._priors.items():
             x[self._idx_prior[n]] = v
         stats = self.kept.solve(x)
@@ -244,10 +237,9 @@ class MHE:
         t_end = m.time.last()
         if stats.success:
             for t in m.time:
-                self._X[round(t_start + t, 6)] = d.X[t].value
+                self._X.set(t_start + t, d.X[t].value)
             # drop what no later window can need
-            for key in [k for k in self._X if k < t_start - 60.0]:
-                del self._X[key]
+            self._X.forget_before(t_start - 60.0)
             # arrival cost of the next execution: estimates at the next window start
             self._priors = {"T_t": d.T_t[t1].value, "X_f": d.X_f[t1].value,
                             "X0": d.X0[m.time.at(5)].value,
@@ -261,4 +253,4 @@ class MHE:
 
     def X_history(self, offsets: np.ndarray) -> np.ndarray:
         """Estimated X (%) at the given seconds before now (for the NMPC's delay)."""
-        return np.array([self._x_at(self.time - o) for o in offsets])
+        return np.array([self._X.get(self.time - o) for o in offsets])

@@ -14,6 +14,7 @@ import numpy as np
 
 from mdfpyomo.control.kept_nlp import KeptNLP
 from mdfpyomo.model.dryer import DISTURBANCES
+from mdfpyomo.model.history import TimedValues
 from mdfpyomo.model.initialization import initialize_from_steady_state
 from mdfpyomo.model.simulate import build_simulation
 from mdfpyomo.model.steady_state import set_operating_point
@@ -39,21 +40,13 @@ class ModelPlant:
         self.times = list(self.m.time)
         t0 = self.times[0]
         # X at absolute times, for the delay: the past was at steady state
-        self._X = {round(-t, 6): ss["X"] for t in np.arange(0.0, 30.0 + 1e-9, 5.0 / 3.0)}
+        self._X = TimedValues(ss["X"])
         self.time = 0.0
         params_vars = [b.T_t[t0], b.X_f[t0]] + [b.X_hist[t] for t in self.times]
         for name in ("a_c", "a_f") + DISTURBANCES:
             params_vars += [getattr(b, name)[t] for t in self.times]
         self.kept = KeptNLP(self.m, params_vars, options={"tol": 1e-10, "print_level": 0, "sb": "yes"})
         self.inputs = dict(inputs)
-
-    def _x_at(self, t_abs: float) -> float:
-        key = round(t_abs, 6)
-        if key in self._X:
-            return self._X[key]
-        # the history keeps collocation points only; the nearest one is the point
-        k = min(self._X, key=lambda s: abs(s - key))
-        return self._X[k]
 
     def step(self, positions: dict, disturbances: dict) -> dict:
         """Advance 5 s with the given flap positions and disturbances.
@@ -70,13 +63,14 @@ class ModelPlant:
             for t in self.times:
                 var[t].set_value(v)
         for t in self.times:
-            b.X_hist[t].set_value(self._x_at(self.time + t - b.t_d))
+            b.X_hist[t].set_value(self._X.get(self.time + t - b.t_d))
         stats = self.kept.solve()
         if not stats.success:
             raise RuntimeError(f"model plant failed to simulate a step: {stats.message}")
         t0, t1 = self.times[0], self.times[-1]
         for t in self.times[1:]:
-            self._X[round(self.time + t, 6)] = b.X[t].value
+            self._X.set(self.time + t, b.X[t].value)
+        self._X.forget_before(self.time - 60.0)
         self.time += 5.0
         b.T_t[t0].set_value(b.T_t[t1].value)
         b.X_f[t0].set_value(b.X_f[t1].value)
@@ -90,4 +84,4 @@ class ModelPlant:
 
     def X_history(self, offsets: np.ndarray) -> np.ndarray:
         """X (%) at the given seconds before now (for a controller with perfect knowledge)."""
-        return np.array([self._x_at(self.time - o) for o in offsets])
+        return np.array([self._X.get(self.time - o) for o in offsets])
