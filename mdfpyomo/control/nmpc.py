@@ -17,10 +17,13 @@ Problem (17), with sample points t_j = t0 + 5 j, moves k = 0..H_c-1::
 - The T_in limits are an exact L1 penalty (``w_soft`` large): the same
   optimum when they can be met, a solution instead of a failure when a
   disturbance makes them unreachable for a sample or two.
-- ``w_sum`` is the small regulariser of DESIGN.md section 4: the flaps are
-  nearly collinear (F_in saturates, T_in depends on a_c/a_f only), so
-  without it the resting point u_s is not unique and the flaps drift along
-  the valley.  It is the same for every compared method.
+- ``w_sum`` is the regulariser of DESIGN.md section 4: the flaps are nearly
+  collinear (F_in saturates, T_in depends on a_c/a_f only), so without it
+  the resting point u_s is not unique and the flaps drift along the valley.
+  Its target ``sum_ref`` = 110 % and weight 1e-2 come from
+  studies/tuning: in the plant T_in also rises as the sum falls at a fixed
+  ratio, which the model cannot see; holding the sum removed a T_in
+  overshoot to 218 degC.  It is the same for every compared method.
 - The dryer's flap Vars ``a_c[t]``, ``a_f[t]`` are the positions that reach
   the plant, linked to the decisions by ``applied_eqn``; a compensation
   method replaces :meth:`NMPC._applied` (windup: chi of (19)-(21)) or adds a
@@ -84,8 +87,8 @@ class NMPCConfig:
     w_T: float = 1e-3
     w_u: float = 0.2
     w_sp: float = 200.0
-    w_sum: float = 1e-3
-    sum_ref: float = 90.0
+    w_sum: float = 1e-2
+    sum_ref: float = 110.0
     w_soft: float = 100.0
     T_in_min: float = 160.0
     T_in_max: float = 210.0

@@ -1,7 +1,8 @@
 """Closed-loop tuning study: the old default weights against the recommended ones.
 
 Runs the step scenario (MHE + NMPC against the PDE plant, 1800 s) once with
-``NMPCConfig()`` / ``MHEConfig()`` and once with :data:`RECOMMENDED`, and prints
+the old defaults (:data:`OLD`: sum_ref 90, w_sum 1e-3) and once with
+:data:`RECOMMENDED` (now the defaults of ``NMPCConfig``), and prints
 ISE, Te 95 %, the window offsets (max |X_f - X_fR| over the last 30 s of
 each 300 s window), the T_in range and the mean NMPC time.  Runs are
 sequential (about 40 s each on a 2-core machine).  See README.md here.
@@ -25,7 +26,10 @@ from mdfpyomo.parameters import load_parameters
 #: T_in overshoot past 210 degC and the slow estimator transients it caused.
 RECOMMENDED = {"nmpc": {"sum_ref": 110.0, "w_sum": 1e-2}, "mhe": {}}
 
-CASES = (("old defaults", {}, {}),
+#: The defaults before this study.
+OLD = {"nmpc": {"sum_ref": 90.0, "w_sum": 1e-3}, "mhe": {}}
+
+CASES = (("old defaults", OLD["nmpc"], OLD["mhe"]),
          ("recommended", RECOMMENDED["nmpc"], RECOMMENDED["mhe"]))
 
 
