@@ -59,8 +59,11 @@ def test_nmpc_reaches_a_new_set_point_without_offset_on_its_own_model():
     assert np.max(np.abs(X_f[-6:] - 11.5)) < 0.05
     assert abs(X_f[-1] - 11.5) < abs(X_f[60] - 11.5)
     assert T_in.min() > 160.0 - 1e-6 and T_in.max() < 210.0 + 1e-6
-    # a wetter set point needs less heat: the hot flap closes
-    assert rows[-1][5]["a_c"] < OP.a_c
+    # a wetter set point needs less heat: a smaller hot/ambient flap ratio
+    # (what (14) makes T_in depend on) and a cooler T_in
+    u_end = rows[-1][5]
+    assert u_end["a_c"] / u_end["a_f"] < OP.a_c / OP.a_f
+    assert T_in[-1] < T_in[0] - 3.0
     # moves respect the rate limit
     a_c = np.array([OP.a_c] + [r[5]["a_c"] for r in rows])
     assert np.max(np.abs(np.diff(a_c))) <= NMPCConfig().du_max + 1e-6
