@@ -18,7 +18,6 @@ import argparse
 import time
 
 import numpy as np
-import pyomo.environ as pyo
 
 from mdfpyomo import solver
 from mdfpyomo.control.nmpc import NMPC

@@ -29,7 +29,7 @@ def measure(n_samples: int = 720, seed: int = 0) -> dict[str, np.ndarray]:
     scen = scenario_table("noise", op, p, seed=seed, duration=duration)
     plant = Plant(p, actuator="sticky", noise=True, seed=seed, op=op)
     plant.initialise(inputs["a_c_cmd"][0], inputs["a_f_cmd"][0])
-    times, nfev = [], []
+    times = []
     for k in range(n_samples):
         d = {"q_f": inputs["q_f"][k] + scen["q_f"][k] - op.q_f,
              "T_hot": inputs["T_hot"][k] + scen["T_hot"][k] - op.T_hot,

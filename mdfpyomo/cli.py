@@ -20,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from mdfpyomo.logs import LogError
 from mdfpyomo.parameters import ParameterError

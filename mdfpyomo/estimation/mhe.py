@@ -55,8 +55,8 @@ class MHEConfig:
     Attributes
     ----------
     N : window length, samples of 5 s.
-    sigma_y : measurement standard deviations (log units); the defaults
-        are inflated over the sensor noise for the plant-model mismatch.
+    sigma_y : measurement standard deviations (log units); by default the
+        sensor noise of ``mdfpyomo.logs.MEASUREMENT_NOISE_STD``.
     sigma_T_t, sigma_X_f : arrival-cost deviations of the states, K and %.
     sigma_theta : per-execution random-walk deviations of gamma1, K_f (kg/s), K_T.
     sigma_X0 : arrival-cost deviation of X0 at the window start, %.
@@ -65,7 +65,7 @@ class MHEConfig:
     """
 
     N: int = 24
-    sigma_y: tuple = (("X_f", 0.05), ("T_in", 0.5), ("F_in", 0.3), ("T_out", 0.3))
+    sigma_y: tuple = tuple(MEASUREMENT_NOISE_STD.items())
     sigma_T_t: float = 0.5
     sigma_X_f: float = 0.2
     sigma_theta: tuple = (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003))
@@ -102,7 +102,6 @@ class MHE:
         self.dryer_cfg = dryer_cfg
         self.m = self._build()
         d, m = self.m.dryer, self.m
-        t0 = m.time.first()
         params_vars = [m.y_meas[o, j] for o in OUTPUTS for j in m.samples]
         params_vars += [m.prior[n] for n in m.prior_names]
         params_vars += [d.X_hist[t] for t in self._hist_times]
@@ -233,7 +232,7 @@ class MHE:
             x[self._idx_prior[n]] = v
         stats = self.kept.solve(x)
         m = self.m
-        t0, t1 = m.time.first(), m.time.at(3)  # t1: end of the first sample
+        t1 = m.time.at(3)  # the end of the window's first sample
         t_end = m.time.last()
         if stats.success:
             for t in m.time:
