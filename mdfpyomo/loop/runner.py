@@ -152,7 +152,9 @@ def run_loop(cfg: LoopConfig, params: Parameters,
         rows.append({
             "time_s": 5.0 * k, "a_c_cmd": cmd["a_c"], "a_f_cmd": cmd["a_f"],
             "a_c_pos": y_next["a_c_pos"], "a_f_pos": y_next["a_f_pos"],
-            **{c: y[c] for c in ("q_f", "T_amb", "W_amb", "T_hot")},
+            # the log convention: disturbances that held over the sample
+            # starting at t_k, outputs measured at t_k
+            **{c: y_next[c] for c in MEASURED},
             **{c: y[c] for c in ("T_in", "T_out", "F_in", "X_f")},
             "X_fR": float(row_sc["X_fR"]), "X_f_true": X_f_true,
             "X0_true": float(row_sc["X0"]), "d_f": float(row_sc["d_f"]),
