@@ -150,8 +150,6 @@ class KeptNLP:
             self._duals = (info["mult_g"], info["mult_x_L"], info["mult_x_U"])
             objective = float(info["obj_val"])
             if load:
-                self.nlp.set_primals(x)
-                self.nlp.set_duals(info["mult_g"])
                 for v, val in zip(self.variables, x):
                     v.set_value(float(val), skip_validation=True)
         else:
@@ -160,11 +158,6 @@ class KeptNLP:
         return SolveStats(success=success, status=status, message=str(message),
                           iterations=iters[0], wall_s=time.perf_counter() - t_start,
                           ipopt_s=ipopt_s, objective=objective)
-
-
-def value_of(var) -> float:
-    """``pyo.value`` that tolerates an unset Var (returns nan)."""
-    return float("nan") if var.value is None else float(pyo.value(var))
 
 
 def time_shift_map(kept: KeptNLP, time, components, dt: float = 5.0) -> np.ndarray:

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import pyomo.environ as pyo
 
-from mdfpyomo.model.dryer import DISTURBANCES, INPUTS, PARAMETER_VARS
+from mdfpyomo.model.dryer import DISTURBANCES, INPUTS, PARAMETER_VARS, DryerConfig
 from mdfpyomo.model.steady_state import solve_steady_state, steady_values
-from mdfpyomo.parameters import Parameters
+from mdfpyomo.parameters import Parameters, with_overrides
 
 
 def time_of(b):
@@ -41,9 +41,6 @@ def initialize_from_steady_state(b, params: Parameters, cfg=None, fix_initial: b
     -------
     dict of the steady values used.
     """
-    from mdfpyomo.model.dryer import DryerConfig
-    from mdfpyomo.parameters import with_overrides
-
     overrides = {n: pyo.value(getattr(b, n)) for n in PARAMETER_VARS}
     m = solve_steady_state(with_overrides(params, overrides), cfg or DryerConfig(),
                            inputs=first_inputs(b))

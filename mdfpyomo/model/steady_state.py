@@ -7,9 +7,12 @@ One set of equations serves both uses: :func:`build_steady_state` calls
 
 from __future__ import annotations
 
+import math
+
 import pyomo.environ as pyo
 
 from mdfpyomo import solver
+from mdfpyomo.properties import enthalpy
 from mdfpyomo.model.dryer import DISTURBANCES, INPUTS, DryerConfig, build_dryer
 from mdfpyomo.parameters import OperatingPoint, Parameters
 
@@ -48,9 +51,6 @@ def initial_guess(b) -> None:
     These equations are explicit once the flaps are known; starting Ipopt
     from them leaves only the tube to iterate on.
     """
-    from mdfpyomo.properties import enthalpy
-    import math
-
     for t in b.time:
         a_c, a_f = pyo.value(b.a_c[t]), pyo.value(b.a_f[t])
         F_in = pyo.value(b.K_f) * (1 - math.exp(-7.1 * (a_c + a_f) / 100))
