@@ -9,6 +9,7 @@ import pandas as pd
 import pytest
 
 from mdfpyomo.logs import LOG_COLUMNS
+from mdfpyomo.loop.metrics import window_offsets
 from mdfpyomo.loop.outputs import METRIC_KEYS
 from mdfpyomo.loop.runner import LoopConfig, run_loop
 from mdfpyomo.parameters import load_parameters
@@ -76,3 +77,10 @@ def test_step_test_perfect_and_nocomp():
     # the first window (before any step) is offset-free
     e = (perfect.timeseries["X_f_true"] - perfect.timeseries["X_fR"]).to_numpy()
     assert np.max(np.abs(e[54:60])) < 0.05
+    # every step is rejected: with the X0 step at +5 points the last window
+    # was infeasible (offset 0.95); on the fitted model the offsets are all
+    # below 0.05 (docs/closed-loop.md), on the nominal one used here below 0.1
+    offsets = window_offsets(perfect.timeseries, perfect.events)["max_abs_e"]
+    assert len(offsets) == 6 and offsets.max() < 0.1
+    T_in = perfect.timeseries["T_in"]
+    assert T_in.min() > 159.0 and T_in.max() < 211.0

@@ -282,12 +282,13 @@ def test_step_scenario_table():
     assert tab.loc[295.0, "X_fR"] == OP.X_fR and tab.loc[300.0, "X_fR"] == OP.X_fR + 3.0
     assert tab.loc[595.0, "T_hot"] == OP.T_hot and tab.loc[600.0, "T_hot"] == OP.T_hot + 15.0
     assert tab.loc[900.0, "q_f"] == OP.q_f + 3.0 and tab.loc[895.0, "q_f"] == OP.q_f
-    assert tab.loc[1200.0, "X0"] == OP.X0 + 5.0 and tab.loc[1195.0, "X0"] == OP.X0
+    # 5 % of X0 = 50 %, in points (docs/closed-loop.md, "Step sizes")
+    assert tab.loc[1200.0, "X0"] == OP.X0 + 2.5 and tab.loc[1195.0, "X0"] == OP.X0
     assert tab.loc[1500.0, "d_f"] == pytest.approx(1.125 * P.tube.d_f)
     assert tab.loc[1495.0, "d_f"] == P.tube.d_f
     assert (tab["dX"] == 0).all()
     noise = scenario_table("noise", OP, P, seed=1)
-    assert (noise["X_fR"] == OP.X_fR).all()
+    assert (noise["X_fR"] == OP.X_fR + 3.0).all()  # the step test's final set point
     assert noise["T_hot"].iloc[-1] != OP.T_hot + 15.0
     assert noise["T_hot"].std() > 1.0 and noise["dX"].std() > 0.01
     pd.testing.assert_frame_equal(noise, scenario_table("noise", OP, P, seed=1))
@@ -334,3 +335,19 @@ def test_fine_moves_are_seeded_bounded_and_make_sticky_flaps_stick():
     df = simulate_log(a, P, actuator="sticky", noise=False)
     stuck = (df["a_c_pos"] - df["a_c_cmd"]).abs()
     assert (stuck > 1e-12).any() and stuck.max() <= P.actuators.f_s + 1e-12
+
+
+def test_rest_flaps_put_the_plant_at_rest_at_the_set_point():
+    plant = Plant(P, actuator="perfect", op=OP)
+    d = {"T_hot": OP.T_hot + 15.0, "q_f": OP.q_f + 3.0}
+    a_c, a_f = plant.rest_flaps(13.0, 110.0, d)
+    assert a_c + a_f == pytest.approx(110.0)
+    y0 = plant.initialise(a_c, a_f, d)
+    assert y0["X_f"] == pytest.approx(13.0, abs=1e-5)
+    for _ in range(12):
+        y = plant.step(a_c, a_f, d)
+    assert y["X_f"] == pytest.approx(13.0, abs=1e-4)
+    # a wetter target needs less hot gas
+    assert plant.rest_flaps(14.0, 110.0, d)[0] < a_c
+    with pytest.raises(ValueError, match="no flap pair"):
+        plant.rest_flaps(1.0, 110.0, d)

@@ -84,8 +84,8 @@ class NMPCConfig:
     H: int = 60
     H_c: int = 10
     w_X: float = 1.0
-    w_T: float = 1e-3
-    w_u: float = 0.2
+    w_T: float = 3e-3
+    w_u: float = 0.3
     w_sp: float = 200.0
     w_sum: float = 1e-2
     sum_ref: float = 110.0

@@ -120,7 +120,11 @@ def run_loop(cfg: LoopConfig, params: Parameters,
     plant = Plant(pp, actuator=METHODS[cfg.method], noise=cfg.scenario == "noise",
                   seed=cfg.seed, op=op)
     d0 = _plant_disturbances(sc.iloc[0])
-    y = plant.initialise(op.a_c, op.a_f, d0)
+    # The paper's tests start at rest at the first set point; the operating
+    # point's flaps put this plant near it (9.8 % for 10 %), not on it.  On
+    # the NMPC's flap-sum target, so that the controller starts at rest too.
+    a_c0, a_f0 = plant.rest_flaps(float(sc["X_fR"].iloc[0]), cfg.nmpc.sum_ref, d0)
+    y = plant.initialise(a_c0, a_f0, d0)
     t_build = time.perf_counter()
     nmpc = NMPC(params, cfg.nmpc)
     mhe = MHE(params, cfg.mhe)
@@ -128,7 +132,7 @@ def run_loop(cfg: LoopConfig, params: Parameters,
     positions = {"a_c": y["a_c_pos"], "a_f": y["a_f_pos"]}
     measured = {k: y[k] for k in MEASURED}
     mhe.start(_meas(y), {**positions, **measured})
-    u_prev = {"a_c": op.a_c, "a_f": op.a_f}
+    u_prev = {"a_c": a_c0, "a_f": a_f0}
     X_f_true = plant.true_values()["X_f"]  # noise-free X_f at the row's time
     rows = []
     wall0 = time.perf_counter()

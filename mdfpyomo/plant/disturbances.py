@@ -3,12 +3,13 @@
 Step test (DESIGN.md section 4, paper section IV): starting at
 ``t_first`` = 300 s and every ``t_every`` = 300 s, in this order::
 
-    X_fR += 3 points, T_hot += 15 degC, q_f += 3 t/h, X0 += 5 points,
-    d_f *= 1.125
+    X_fR += 3 points, T_hot += 15 degC, q_f += 3 t/h,
+    X0 += 2.5 points (5 % of X0 = 50 %), d_f *= 1.125
 
 each held to the end of the test (``t_end`` = 1800 s) and beyond.
 
-Noise test: the same disturbance steps (set point constant), plus seeded
+Noise test: the same disturbance steps, with the set point constant at
+``X_fR + noise_dX_fR`` (the step test's final set point), plus seeded
 first-order random processes on T_hot, q_f, X0, d_f, T_amb, W_amb and on the
 (unmeasured) moisture X before the cyclones, each an Ornstein-Uhlenbeck
 process sampled every 5 s, starting at zero::
@@ -91,7 +92,7 @@ def scenario_deviations(name: str, times, p: PlantParameters, seed: int = 0) -> 
         on = t >= s.t_first + k * s.t_every - 1e-9
         steps[var] = np.where(on, sizes[var], 0.0)
     out = pd.DataFrame({"time_s": t})
-    out["dX_fR"] = steps["X_fR"] if name == "steps" else np.zeros(n)
+    out["dX_fR"] = steps["X_fR"] if name == "steps" else np.full(n, s.noise_dX_fR)
     out["dT_hot"] = steps["T_hot"]
     out["dq_f"] = steps["q_f"]
     out["dX0"] = steps["X0"]

@@ -32,6 +32,7 @@ from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd
+from scipy.optimize import brentq
 
 from mdfpyomo.logs import LOG_COLUMNS, SAMPLE_TIME
 from mdfpyomo.parameters import OperatingPoint, load_parameters
@@ -154,6 +155,35 @@ class Plant:
                 break
         res = tube.solve(inlet, T_t)
         return T_t, m, res
+
+    def rest_flaps(self, X_f: float, flap_sum: float,
+                   disturbances: Mapping | None = None) -> tuple[float, float]:
+        """Flap positions ``(a_c, a_f)`` (%) at which the plant rests at ``X_f`` (%).
+
+        Searched along ``a_c + a_f = flap_sum`` (the two flaps are nearly
+        collinear, so one more condition picks the pair), with the steady
+        state of :meth:`steady_state`.  A closed-loop test starts here, at
+        rest at its first set point.
+
+        Raises
+        ------
+        ValueError
+            If no pair on that line inside the travel limits gives ``X_f``.
+        """
+        d = self._disturbances(disturbances)
+        lo = max(self.params.actuators.a_min, flap_sum - self.params.actuators.a_max) + 1e-6
+        hi = min(self.params.actuators.a_max, flap_sum - self.params.actuators.a_min) - 1e-6
+
+        def excess(a_c: float) -> float:
+            return self.steady_state(a_c, flap_sum - a_c, d)[2].X_out + d["dX"] - X_f
+
+        e_lo, e_hi = excess(lo), excess(hi)
+        if e_lo * e_hi > 0.0:
+            raise ValueError(f"no flap pair with a_c + a_f = {flap_sum:g} % gives X_f = "
+                             f"{X_f:g} % at these disturbances (X_f spans "
+                             f"{e_hi + X_f:.2f}..{e_lo + X_f:.2f} %)")
+        a_c = brentq(excess, lo, hi, xtol=1e-6)
+        return a_c, flap_sum - a_c
 
     def initialise(self, a_c_cmd: float, a_f_cmd: float,
                    disturbances: Mapping | None = None) -> dict[str, float]:

@@ -1,11 +1,11 @@
-"""Closed-loop tuning study: the old default weights against the recommended ones.
+"""Closed-loop tuning study: earlier default weights against the current ones.
 
-Runs the step scenario (MHE + NMPC against the PDE plant, 1800 s) once with
-the old defaults (:data:`OLD`: sum_ref 90, w_sum 1e-3) and once with
-:data:`RECOMMENDED` (now the defaults of ``NMPCConfig``), and prints
-ISE, Te 95 %, the window offsets (max |X_f - X_fR| over the last 30 s of
-each 300 s window), the T_in range and the mean NMPC time.  Runs are
-sequential (about 40 s each on a 2-core machine).  See README.md here.
+Runs the step scenario (MHE + NMPC against the PDE plant, 1800 s, the
+controller starting from data/parameters/fitted_pde.toml as in
+studies/closed_loop) once per entry of :data:`CASES` and prints ISE, Te 95 %,
+the window offsets (max |X_f - X_fR| over the last 30 s of each 300 s
+window), the T_in range and the mean NMPC time.  Runs are sequential (about
+40 s each on a 2-core machine).  See README.md here.
 
     python studies/tuning/run.py [--method perfect|nocomp] [--duration 1800]
 """
@@ -18,26 +18,31 @@ from mdfpyomo.control.nmpc import NMPCConfig
 from mdfpyomo.estimation.mhe import MHEConfig
 from mdfpyomo.loop.metrics import window_offsets
 from mdfpyomo.loop.runner import LoopConfig, run_loop
-from mdfpyomo.parameters import load_parameters
+from mdfpyomo.parameters import DATA_DIR, load_parameters
 
-#: Flap-sum target 110 % held ten times harder than before (w_sum 1e-3 -> 1e-2):
-#: the plant's T_in also rises as the flap sum falls at a fixed ratio, which the
-#: model (T_in from a_c/a_f only) cannot see; keeping the sum put removes the
-#: T_in overshoot past 210 degC and the slow estimator transients it caused.
-RECOMMENDED = {"nmpc": {"sum_ref": 110.0, "w_sum": 1e-2}, "mhe": {}}
+#: The current defaults of NMPCConfig and MHEConfig (second retune: X0 held
+#: slower in the MHE, a larger Delta-u and T_in weight).
+RECOMMENDED = {"nmpc": {}, "mhe": {}}
 
-#: The defaults before this study.
-OLD = {"nmpc": {"sum_ref": 90.0, "w_sum": 1e-3}, "mhe": {}}
+#: The defaults after the first retune (flap-sum target 110 %, w_sum 1e-2).
+PREVIOUS = {"nmpc": {"w_u": 0.2, "w_T": 1e-3}, "mhe": {"sigma_X0": 0.3, "sigma_dX0": 0.1}}
 
-CASES = (("old defaults", OLD["nmpc"], OLD["mhe"]),
+#: The first defaults.
+FIRST = {"nmpc": {"sum_ref": 90.0, "w_sum": 1e-3, "w_u": 0.2, "w_T": 1e-3},
+         "mhe": {"sigma_X0": 0.3, "sigma_dX0": 0.1}}
+
+CASES = (("first", FIRST["nmpc"], FIRST["mhe"]),
+         ("previous", PREVIOUS["nmpc"], PREVIOUS["mhe"]),
          ("recommended", RECOMMENDED["nmpc"], RECOMMENDED["mhe"]))
+
+FITTED = DATA_DIR / "parameters" / "fitted_pde.toml"
 
 
 def run_case(nmpc_kw: dict, mhe_kw: dict, method: str, duration: float) -> dict:
     """One closed-loop run; returns the numbers of the table."""
     r = run_loop(LoopConfig(method=method, scenario="steps", duration=duration,
                             nmpc=NMPCConfig(**nmpc_kw), mhe=MHEConfig(**mhe_kw),
-                            progress=False), load_parameters())
+                            progress=False), load_parameters(FITTED))
     ts = r.timeseries
     return {"ISE": r.metrics["ISE"], "Te95_s": r.metrics["Te95_s"],
             "offsets": list(window_offsets(ts, r.events)["max_abs_e"]),
