@@ -154,7 +154,8 @@ def apply_scenario(inputs: pd.DataFrame, name: str, p: PlantParameters, op: Oper
 
     Returns a copy with ``q_f, T_amb, W_amb, T_hot, X0`` shifted, ``d_f``
     (m; nominal if the table had none) scaled, and the columns ``dX`` and
-    ``X_fR`` (the set point, from ``op.X_fR``) added.
+    ``X_fR`` (the set point: ``op.X_fR`` plus the scenario's set-point
+    deviation) added.
     """
     out = inputs.copy()
     dev = scenario_deviations(name, out["time_s"].to_numpy() - out["time_s"].iloc[0], p, seed)
