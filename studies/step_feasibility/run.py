@@ -25,12 +25,15 @@ import dataclasses
 
 import pandas as pd
 
+from mdfpyomo.control.nmpc import NMPCConfig
 from mdfpyomo.parameters import load_parameters
 from mdfpyomo.plant.parameters import load_plant_parameters, with_plant_overrides
 from mdfpyomo.plant.simulator import Plant
 
-T_IN_MIN, T_IN_MAX = 160.0, 210.0
-FLAP_SUM = 110.0
+#: The controller's T_in limits and flap-sum target.
+_CFG = NMPCConfig()
+T_IN_MIN, T_IN_MAX = _CFG.T_in_min, _CFG.T_in_max
+FLAP_SUM = _CFG.sum_ref
 
 #: (label, step of X0 in points, operating-point overrides, plant overrides)
 CASES = (
