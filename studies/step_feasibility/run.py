@@ -26,9 +26,11 @@ import dataclasses
 import pandas as pd
 
 from mdfpyomo.control.nmpc import NMPCConfig
+from mdfpyomo.loop.runner import scenario_events
 from mdfpyomo.parameters import load_parameters
+from mdfpyomo.plant.disturbances import STEP_ORDER, scenario_table
 from mdfpyomo.plant.parameters import load_plant_parameters, with_plant_overrides
-from mdfpyomo.plant.simulator import Plant
+from mdfpyomo.plant.simulator import DISTURBANCES, Plant
 
 #: The controller's T_in limits and flap-sum target.
 _CFG = NMPCConfig()
@@ -47,23 +49,21 @@ CASES = (
 
 
 def walk(dX0: float, op_overrides: dict, plant_overrides: dict) -> pd.DataFrame:
-    """The step test's steady states for one case: one row per stage."""
+    """The step test's steady states for one case: one row per stage.
+
+    The stages are the rows of the step scenario's table at t = 0 and at
+    each step time, so this walks exactly the test the closed loop runs.
+    """
     op = dataclasses.replace(load_parameters().operating, **op_overrides)
-    pp = with_plant_overrides(load_plant_parameters(), plant_overrides)
-    s = pp.scenario
+    pp = with_plant_overrides(load_plant_parameters(), {**plant_overrides, "step_X0": dX0})
     plant = Plant(pp, actuator="perfect", op=op)
-    X_hi = op.X_fR + s.step_X_fR
-    d: dict = {}
-    stages = [("start", op.X_fR, {})]
-    stages.append(("X_fR step", X_hi, {}))
-    for name, change in (("T_hot", {"T_hot": op.T_hot + s.step_T_hot}),
-                         ("q_f", {"q_f": op.q_f + s.step_q_f}),
-                         ("X0", {"X0": op.X0 + dX0}),
-                         ("d_f", {"d_f": pp.tube.d_f * (1.0 + s.step_d_f)})):
-        d = {**d, **change}
-        stages.append((f"+ {name}", X_hi, dict(d)))
+    table = scenario_table("steps", op, pp).set_index("time_s")
+    times = [0.0] + scenario_events(pp, pp.scenario.t_end)
     rows = []
-    for stage, X_f, dist in stages:
+    for stage, t in zip(("start",) + STEP_ORDER, times):
+        row = table.loc[t]
+        X_f = float(row["X_fR"])
+        dist = {k: float(row[k]) for k in DISTURBANCES}
         try:
             a_c, a_f = plant.rest_flaps(X_f, FLAP_SUM, dist)
         except ValueError:
