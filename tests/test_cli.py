@@ -24,8 +24,8 @@ def test_simulate_model_writes_schema_and_set_changes_output(tmp_path):
     a, b = pd.read_csv(base), pd.read_csv(low)
     assert list(a.columns[:len(LOG_COLUMNS)]) == list(LOG_COLUMNS)
     assert len(a) == 60
-    # (13): F_in is proportional to K_f
-    assert (b["F_in"] / a["F_in"]).to_numpy() == pytest.approx(44 / 55.0, rel=1e-6)
+    # (13): F_in is proportional to K_f (nominal 72 kg/s)
+    assert (b["F_in"] / a["F_in"]).to_numpy() == pytest.approx(44 / 72.0, rel=1e-6)
     # less air at the same split: less heat, wetter fibre at the end
     assert b["X_f"].iloc[-1] > a["X_f"].iloc[-1]
 

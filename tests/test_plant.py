@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.optimize import brentq
 import pandas as pd
 import pytest
 
@@ -94,14 +95,15 @@ def test_flap_loss_falls_with_opening_and_matches_the_open_value():
     K = [flap_loss(a, P.mixing) for a in range(5, 101, 5)]
     assert all(k1 > k2 for k1, k2 in zip(K, K[1:]))
     assert K[-1] == pytest.approx(P.mixing.K_open)
-    # Idelchik: ~11 at 40 deg from open (a = 55 %), ~100 at 60 deg (a = 33 %)
-    assert 8 < flap_loss(55.0, P.mixing) < 15
-    assert 60 < flap_loss(33.3, P.mixing) < 130
+    # the opening is the open-area fraction: a sharp-edged orifice of area
+    # ratio n has K = (1/(C_c n) - 1)^2 (Idelchik: ~4 at n = 0.5, ~100 at 0.14)
+    assert 3 < flap_loss(50.0, P.mixing) < 6
+    assert 80 < flap_loss(14.0, P.mixing) < 120
 
 
 def test_mixing_closes_mass_energy_and_the_fan_circuit():
     A = 0.25 * math.pi * P.tube.D**2
-    m = mix(55.0, 35.0, 330.0, 20.0, 0.008, P.mixing, A)
+    m = mix(OP.a_c, OP.a_f, 330.0, 20.0, 0.008, P.mixing, A)
     assert m.F_in == pytest.approx(m.F_hot + m.F_amb, rel=1e-14)
     W_h = 0.008 + P.mixing.dW_hot
     h_in = (m.F_hot * (1 - W_h) * properties.enthalpy(330.0, W_h / (1 - W_h))
@@ -111,8 +113,11 @@ def test_mixing_closes_mass_energy_and_the_fan_circuit():
     dp_sys = P.mixing.K_sys * rho * (m.V / A) ** 2 / 2
     assert m.dp_fan == pytest.approx(m.dp_b + dp_sys, rel=1e-10)
     # the flaps' laws: opening the hot flap heats, opening the ambient flap cools
-    assert mix(60.0, 35.0, 330.0, 20.0, 0.008, P.mixing, A).T_in > m.T_in
-    assert mix(55.0, 40.0, 330.0, 20.0, 0.008, P.mixing, A).T_in < m.T_in
+    assert mix(OP.a_c + 2, OP.a_f, 330.0, 20.0, 0.008, P.mixing, A).T_in > m.T_in
+    assert mix(OP.a_c, OP.a_f + 2, 330.0, 20.0, 0.008, P.mixing, A).T_in < m.T_in
+    # low openings: both flaps add air (the rising part of (13))
+    assert mix(OP.a_c + 2, OP.a_f, 330.0, 20.0, 0.008, P.mixing, A).F_in > 1.01 * m.F_in
+    assert mix(OP.a_c, OP.a_f + 2, 330.0, 20.0, 0.008, P.mixing, A).F_in > 1.01 * m.F_in
 
 
 def test_cyclone_delays_25_s_then_lags():
@@ -234,8 +239,8 @@ def test_plant_settles_to_its_steady_state_under_constant_inputs():
     plant = Plant(P, actuator="perfect")
     plant.initialise(OP.a_c, OP.a_f)
     d = {"T_hot": OP.T_hot + 15.0}
-    ys = [plant.step(60.0, 35.0, d) for _ in range(1400)]    # 7000 s, ~7 wall time constants
-    T_ss, _, res = plant.steady_state(60.0, 35.0, d)
+    ys = [plant.step(OP.a_c + 3, OP.a_f, d) for _ in range(1400)]  # 7000 s, ~7 wall time constants
+    T_ss, _, res = plant.steady_state(OP.a_c + 3, OP.a_f, d)
     X_f = np.array([y["X_f"] for y in ys])
     T_out = np.array([y["T_out"] for y in ys])
     assert abs(X_f[-1] - X_f[-13]) < 0.01                  # last minute: flat
@@ -261,13 +266,13 @@ def test_same_seed_same_bytes_different_seed_different_log(tmp_path):
 
 def test_log_schema_and_row_convention():
     inputs = make_inputs(OP, 100.0, "none")
-    inputs.loc[10:, "a_c_cmd"] = 60.0
+    inputs.loc[10:, "a_c_cmd"] = OP.a_c + 5.0
     df = simulate_log(inputs, P, actuator="sticky", noise=False)
     assert list(df.columns[:len(LOG_COLUMNS)]) == list(LOG_COLUMNS)
     assert {"X0_true", "d_f", "X_true", "X_f_true", "T_t_mean"} <= set(df.columns)
     assert len(df) == len(inputs)
     # the flap moves in row 10; T_in measured at t_10 still shows the old flap
-    assert df["a_c_pos"][10] == 60.0 and df["a_c_pos"][9] == 55.0
+    assert df["a_c_pos"][10] == OP.a_c + 5.0 and df["a_c_pos"][9] == OP.a_c
     assert df["T_in"][10] == pytest.approx(df["T_in"][0], abs=1e-9)
     assert df["T_in"][11] > df["T_in"][10] + 1.0
     # X_f reacts only after the 25 s delay: the fibre dried from t_10 on
@@ -282,8 +287,8 @@ def test_step_scenario_table():
     assert tab.loc[295.0, "X_fR"] == OP.X_fR and tab.loc[300.0, "X_fR"] == OP.X_fR + 3.0
     assert tab.loc[595.0, "T_hot"] == OP.T_hot and tab.loc[600.0, "T_hot"] == OP.T_hot + 15.0
     assert tab.loc[900.0, "q_f"] == OP.q_f + 3.0 and tab.loc[895.0, "q_f"] == OP.q_f
-    # 5 % of X0 = 50 %, in points (docs/closed-loop.md, "Step sizes")
-    assert tab.loc[1200.0, "X0"] == OP.X0 + 2.5 and tab.loc[1195.0, "X0"] == OP.X0
+    # 5 points (DESIGN.md section 4; docs/closed-loop.md, "Step sizes")
+    assert tab.loc[1200.0, "X0"] == OP.X0 + 5.0 and tab.loc[1195.0, "X0"] == OP.X0
     assert tab.loc[1500.0, "d_f"] == pytest.approx(1.125 * P.tube.d_f)
     assert tab.loc[1495.0, "d_f"] == P.tube.d_f
     assert (tab["dX"] == 0).all()
@@ -338,16 +343,39 @@ def test_fine_moves_are_seeded_bounded_and_make_sticky_flaps_stick():
 
 
 def test_rest_flaps_put_the_plant_at_rest_at_the_set_point():
+    from mdfpyomo.control.nmpc import NMPCConfig
+
+    c = NMPCConfig()
     plant = Plant(P, actuator="perfect", op=OP)
-    d = {"T_hot": OP.T_hot + 15.0, "q_f": OP.q_f + 3.0}
-    a_c, a_f = plant.rest_flaps(13.0, 110.0, d)
-    assert a_c + a_f == pytest.approx(110.0)
+    d = {"T_hot": OP.T_hot + 15.0}
+    a_c, a_f = plant.rest_flaps(13.0, c.T_in_ref, c.sum_ref, c.w_Tref, c.w_sum, d)
     y0 = plant.initialise(a_c, a_f, d)
-    assert y0["X_f"] == pytest.approx(13.0, abs=1e-5)
+    assert y0["X_f"] == pytest.approx(13.0, abs=1e-3)
     for _ in range(12):
         y = plant.step(a_c, a_f, d)
-    assert y["X_f"] == pytest.approx(13.0, abs=1e-4)
-    # a wetter target needs less hot gas
-    assert plant.rest_flaps(14.0, 110.0, d)[0] < a_c
+    assert y["X_f"] == pytest.approx(13.0, abs=1e-3)
+    # on the curve X_f = 13 %, the regulariser's choice: a neighbour along the
+    # curve (more air and less hot gas per unit) costs more
+    def cost(ac, af):
+        return (c.w_Tref * (plant.steady_state(ac, af, d)[1].T_in - c.T_in_ref) ** 2
+                + c.w_sum * (ac + af - c.sum_ref) ** 2)
+    best = cost(a_c, a_f)
+    for da_f in (-1.0, 1.0):
+        ac = brentq(lambda x: plant.steady_state(x, a_f + da_f, d)[2].X_out - 13.0,
+                    a_c - 3.0, a_c + 3.0, xtol=1e-6)
+        assert cost(ac, a_f + da_f) > best
     with pytest.raises(ValueError, match="no flap pair"):
-        plant.rest_flaps(1.0, 110.0, d)
+        plant.rest_flaps(1.0, c.T_in_ref, c.sum_ref, c.w_Tref, c.w_sum, d)
+
+
+def test_nominal_point_is_the_regulariser_target():
+    """NMPCConfig's T_in_ref and sum_ref are the nominal point's (nominal.toml, plant.toml)."""
+    from mdfpyomo.control.nmpc import NMPCConfig
+
+    c = NMPCConfig()
+    assert c.sum_ref == pytest.approx(OP.a_c + OP.a_f)
+    _, mix_, tube = Plant(P, actuator="perfect", op=OP).steady_state(OP.a_c, OP.a_f)
+    assert c.T_in_ref == pytest.approx(mix_.T_in, abs=1.0)
+    assert tube.X_out == pytest.approx(OP.X_fR, abs=0.05)
+    # flaps on the rising part of (13): F_in well below the plant's open-flap flow
+    assert mix_.F_in < 0.92 * Plant(P, actuator="perfect", op=OP).steady_state(100.0, 100.0)[1].F_in

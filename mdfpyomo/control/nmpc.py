@@ -4,7 +4,8 @@ Problem (17), with sample points t_j = t0 + 5 j, moves k = 0..H_c-1::
 
     min  sum_{j=0}^{H} [w_X (X_f(t_j) - X_fs)^2 + w_T (T_in(t_j) - T_ins)^2]
        + sum_{k=0}^{H_c-1} w_u |du(k)|^2 + w_sp |X_fs - X_fR|
-       + w_sum (a_c,s + a_f,s - sum_ref)^2 + w_soft sum_j (s_lo(t_j) + s_hi(t_j))
+       + w_Tref (T_ins - T_in_ref)^2 + w_sum (a_c,s + a_f,s - sum_ref)^2
+       + w_soft sum_j (s_lo(t_j) + s_hi(t_j))
     s.t. the dryer block (4)-(16) over [t0, t0 + 5 H]      (mdfpyomo.model)
          the steady-state block f(x_s, u_s) = 0, y_s = [X_fs, T_ins]
          160 - s_lo(t_j) <= T_in(t_j) <= 210 + s_hi(t_j),  s >= 0,  j >= 1
@@ -17,13 +18,16 @@ Problem (17), with sample points t_j = t0 + 5 j, moves k = 0..H_c-1::
 - The T_in limits are an exact L1 penalty (``w_soft`` large): the same
   optimum when they can be met, a solution instead of a failure when a
   disturbance makes them unreachable for a sample or two.
-- ``w_sum`` is the regulariser of DESIGN.md section 4: the flaps are nearly
-  collinear (F_in saturates, T_in depends on a_c/a_f only), so without it
-  the resting point u_s is not unique and the flaps drift along the valley.
-  Its target ``sum_ref`` = 110 % and weight 1e-2 come from
-  studies/tuning: in the plant T_in also rises as the sum falls at a fixed
-  ratio, which the model cannot see; holding the sum removed a T_in
-  overshoot to 218 degC.  It is the same for every compared method.
+- ``w_Tref`` and ``w_sum`` are the regulariser of DESIGN.md section 4.
+  Two flaps and one set point leave a curve of resting points u_s with
+  X_fs = X_fR; the regulariser picks one, nearest (in its weights) to the
+  nominal point's T_in and flap sum.  At the low openings of the nominal
+  point F_in is a real second handle, so a load change is shared between
+  T_in and the air flow; with the air held (T_in alone) the step test
+  would need T_in from 162 to 212 degC, with both terms it rests between
+  about 177 and 195 degC (studies/step_feasibility).  The sum term also
+  stops the flaps drifting open along the flat part of (13) when T_in_ref
+  cannot be reached.  The same for every compared method.
 - The dryer's flap Vars ``a_c[t]``, ``a_f[t]`` are the positions that reach
   the plant, linked to the decisions by ``applied_eqn``; a compensation
   method replaces :meth:`NMPC._applied` (windup: chi of (19)-(21)) or adds a
@@ -69,8 +73,11 @@ class NMPCConfig:
     w_T : weight of (T_in - T_ins)^2, 1/K^2.
     w_u : weight of du^2 per flap, 1/%^2.
     w_sp : weight of |X_fs - X_fR|, 1/%.
-    w_sum : weight of the flap-sum regulariser, 1/%^2.
-    sum_ref : flap-sum target of the regulariser, %.
+    w_Tref : weight of the regulariser's (T_ins - T_in_ref)^2, 1/K^2.
+    T_in_ref : its T_in target, degC: the nominal point's (the plant at the
+        nominal flaps of nominal.toml, 180.2 degC; a test checks the link).
+    w_sum : weight of its (a_c,s + a_f,s - sum_ref)^2, 1/%^2.
+    sum_ref : its flap-sum target, %: the nominal a_c + a_f (13.2 + 12.0).
     w_soft : weight of T_in limit violations, 1/K.
     T_in_min, T_in_max : T_in limits, degC.
     u_min, u_max : flap limits, %.
@@ -87,8 +94,10 @@ class NMPCConfig:
     w_T: float = 3e-3
     w_u: float = 0.3
     w_sp: float = 200.0
+    w_Tref: float = 1e-2
+    T_in_ref: float = 180.0
     w_sum: float = 1e-2
-    sum_ref: float = 110.0
+    sum_ref: float = 25.2
     w_soft: float = 100.0
     T_in_min: float = 160.0
     T_in_max: float = 210.0
@@ -210,10 +219,11 @@ class NMPC:
         m.cost_du = pyo.Expression(expr=sum(cfg.w_u * m.du[i, k] ** 2
                                             for i in FLAPS for k in m.moves))
         m.cost_offset = pyo.Expression(expr=cfg.w_sp * (m.s_pos + m.s_neg))
-        m.cost_sum = pyo.Expression(expr=cfg.w_sum * (ss.a_c[0] + ss.a_f[0] - cfg.sum_ref) ** 2)
+        m.cost_reg = pyo.Expression(expr=cfg.w_Tref * (ss.T_in[0] - cfg.T_in_ref * deg) ** 2
+                                    + cfg.w_sum * (ss.a_c[0] + ss.a_f[0] - cfg.sum_ref) ** 2)
         m.cost_soft = pyo.Expression(expr=cfg.w_soft * sum(m.s_lo[t] + m.s_hi[t] for t in pts))
         extra = self._extra_costs(m)
-        m.obj = pyo.Objective(expr=m.cost_track + m.cost_du + m.cost_offset + m.cost_sum
+        m.obj = pyo.Objective(expr=m.cost_track + m.cost_du + m.cost_offset + m.cost_reg
                               + m.cost_soft + extra)
         return m
 

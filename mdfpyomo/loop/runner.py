@@ -121,9 +121,11 @@ def run_loop(cfg: LoopConfig, params: Parameters,
                   seed=cfg.seed, op=op)
     d0 = _plant_disturbances(sc.iloc[0])
     # The paper's tests start at rest at the first set point; the operating
-    # point's flaps put this plant near it (9.8 % for 10 %), not on it.  On
-    # the NMPC's flap-sum target, so that the controller starts at rest too.
-    a_c0, a_f0 = plant.rest_flaps(float(sc["X_fR"].iloc[0]), cfg.nmpc.sum_ref, d0)
+    # point's flaps put this plant near it, not on it.  At the NMPC's
+    # resting point (its regulariser's), so that the controller starts at rest too.
+    nc = cfg.nmpc
+    a_c0, a_f0 = plant.rest_flaps(float(sc["X_fR"].iloc[0]), nc.T_in_ref, nc.sum_ref,
+                                  nc.w_Tref, nc.w_sum, d0)
     y = plant.initialise(a_c0, a_f0, d0)
     t_build = time.perf_counter()
     nmpc = NMPC(params, cfg.nmpc)

@@ -3,21 +3,21 @@
 Physics (not the fitted laws (13)-(14) of the grey-box model; those are meant
 to approximate this):
 
-Butterfly flap in a round duct.  A flap opening ``a`` (%) turns the disc to
-``phi = (pi/2) a/100`` from shut; the disc's projected open area is the
-fraction ``1 - cos(phi)`` of the duct, plus a leakage gap::
+Flap in a round duct.  The opening ``a`` (%) is the flap's open-area
+fraction, as a characterised positioner makes it (dampers run at low
+openings are characterised so; with a butterfly disc the angle would be
+``arccos(1 - alpha)``), plus a leakage gap::
 
-    alpha(a) = leak + (1 - leak) (1 - cos phi)
+    alpha(a) = leak + (1 - leak) a/100
 
 The jet through the open area contracts (coefficient ``C_c``) and expands
-again behind the disc (Borda-Carnot), which gives the loss coefficient,
-referred to the duct velocity, and shifted so that a fully open flap has
-``K_open``::
+again behind the flap (Borda-Carnot, a sharp-edged orifice of area ratio
+``alpha``), which gives the loss coefficient, referred to the duct velocity,
+and shifted so that a fully open flap has ``K_open``::
 
     K_flap(a) = K_open + (1/(C_c alpha) - 1)^2 - (1/C_c - 1)^2
 
-(Idelchik's tables for butterfly valves give K ~ 11 at 40 deg closure and
-~100 at 60 deg; this form gives 11.4 and 89.)
+(Idelchik's thin orifice: K ~ 4 at alpha = 0.5, ~100 at 0.14.)
 
 Each branch ``i`` (hot gas, ambient air) with duct area ``A_i`` and a fixed
 loss ``K_i0`` passes, under the suction ``dp_b`` of the chamber,
@@ -70,9 +70,8 @@ class MixResult:
 
 
 def flap_open_fraction(a: float, p: MixingParameters) -> float:
-    """Open-area fraction ``alpha`` of a butterfly flap at opening ``a`` (%)."""
-    phi = 0.5 * math.pi * min(max(a, 0.0), 100.0) / 100.0
-    return p.leak + (1.0 - p.leak) * (1.0 - math.cos(phi))
+    """Open-area fraction ``alpha`` of a flap at opening ``a`` (% of open area)."""
+    return p.leak + (1.0 - p.leak) * min(max(a, 0.0), 100.0) / 100.0
 
 
 def flap_loss(a: float, p: MixingParameters) -> float:

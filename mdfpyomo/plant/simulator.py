@@ -32,7 +32,6 @@ from collections.abc import Mapping
 
 import numpy as np
 import pandas as pd
-from scipy.optimize import brentq
 
 from mdfpyomo.logs import LOG_COLUMNS, SAMPLE_TIME
 from mdfpyomo.parameters import OperatingPoint, load_parameters
@@ -130,8 +129,13 @@ class Plant:
 
     # -- public API -------------------------------------------------------
     def steady_state(self, a_c: float, a_f: float, disturbances: Mapping | None = None,
-                     tol: float = 1e-8, max_iter: int = 50):
+                     tol: float = 1e-4, max_iter: int = 60):
         """Steady state at flap *positions* ``a_c, a_f`` (%) without changing the plant.
+
+        A fixed point of the wall temperatures (``tol`` in K), with the tube
+        integrated at rtol 1e-9 inside the iteration: at the step's rtol the
+        integrator's noise (~3e-3 K in the wall's heat) stalls the fixed
+        point, at 1e-9 it settles below 1e-5 K.
 
         Returns
         -------
@@ -143,8 +147,9 @@ class Plant:
         G = (self.params.tube.U_i * (m.F_da / self.params.tube.F_ref) ** 0.8 * math.pi
              * self.params.tube.D * self.params.tube.L / wall.n / 1000.0)  # kW/K per segment
         T_t = np.full(wall.n, 0.5 * (m.T_in + d["T_amb"]))
+        rtol = min(self.params.tube.rtol, 1e-9)
         for _ in range(max_iter):
-            res = tube.solve(inlet, T_t)
+            res = tube.solve(inlet, T_t, rtol=rtol)
             # air temperature the segment effectively sees, then the wall
             # temperature at which gain from the air equals loss to ambient
             T_air = T_t + res.Q_seg / G
@@ -153,37 +158,63 @@ class Plant:
             T_t = T_new
             if done:
                 break
-        res = tube.solve(inlet, T_t)
+        res = tube.solve(inlet, T_t, rtol=rtol)
         return T_t, m, res
 
-    def rest_flaps(self, X_f: float, flap_sum: float,
-                   disturbances: Mapping | None = None) -> tuple[float, float]:
+    def rest_flaps(self, X_f: float, T_in_ref: float, sum_ref: float, w_T: float,
+                   w_sum: float, disturbances: Mapping | None = None) -> tuple[float, float]:
         """Flap positions ``(a_c, a_f)`` (%) at which the plant rests at ``X_f`` (%).
 
-        Searched along ``a_c + a_f = flap_sum`` (the two flaps are nearly
-        collinear, so one more condition picks the pair), with the steady
-        state of :meth:`steady_state`.  A closed-loop test starts here, at
-        rest at its first set point.
+        Two flaps and one set point leave a curve of resting points; this
+        picks the one the NMPC's regulariser picks (``NMPCConfig``): the
+        minimum of ``w_T (T_in - T_in_ref)^2 + w_sum (a_c + a_f - sum_ref)^2``
+        among the steady states of :meth:`steady_state` with the given X_f.
+        A closed-loop test starts here, at rest at its first set point, and
+        studies/step_feasibility walks the step test with it.
+
+        Parameters
+        ----------
+        X_f : steady dry-fibre moisture to rest at, %.
+        T_in_ref, sum_ref : targets of the regulariser, degC and %.
+        w_T, w_sum : its weights, 1/K^2 and 1/%^2.
+        disturbances : disturbances held (default: the operating point's).
 
         Raises
         ------
         ValueError
-            If no pair on that line inside the travel limits gives ``X_f``.
+            If no pair inside the travel limits gives ``X_f``.
         """
         d = self._disturbances(disturbances)
-        lo = max(self.params.actuators.a_min, flap_sum - self.params.actuators.a_max) + 1e-6
-        hi = min(self.params.actuators.a_max, flap_sum - self.params.actuators.a_min) - 1e-6
+        act = self.params.actuators
+        lo, hi = act.a_min + 0.5, act.a_max
+        h = 0.05  # % of flap: finite-difference step
 
-        def excess(a_c: float) -> float:
-            return self.steady_state(a_c, flap_sum - a_c, d)[2].X_out + d["dX"] - X_f
+        def state(x):
+            _, m, res = self.steady_state(x[0], x[1], d)
+            return np.array([res.X_out + d["dX"], m.T_in])
 
-        e_lo, e_hi = excess(lo), excess(hi)
-        if e_lo * e_hi > 0.0:
-            raise ValueError(f"no flap pair with a_c + a_f = {flap_sum:g} % gives X_f = "
-                             f"{X_f:g} % at these disturbances (X_f spans "
-                             f"{e_hi + X_f:.2f}..{e_lo + X_f:.2f} %)")
-        a_c = brentq(excess, lo, hi, xtol=1e-6)
-        return a_c, flap_sum - a_c
+        # Sequential quadratic programming: X_f and T_in linearised at x, the
+        # regulariser minimised exactly on the linearised X_f = X_f line.
+        x = np.clip(np.array([self.op.a_c, self.op.a_f], dtype=float), lo, hi)
+        W = np.diag([w_T, w_sum])
+        for _ in range(30):
+            y = state(x)
+            J = np.column_stack([(state(x + h * e) - y) / h for e in np.eye(2)])
+            # cost rows: T_in - T_in_ref and a_c + a_f - sum_ref, linear in dx
+            A = np.vstack([J[1], [1.0, 1.0]])
+            r = np.array([y[1] - T_in_ref, x.sum() - sum_ref])
+            K = np.block([[A.T @ W @ A, J[0][:, None]], [J[0][None, :], np.zeros((1, 1))]])
+            rhs = np.concatenate([-A.T @ W @ r, [X_f - y[0]]])
+            dx = np.linalg.solve(K, rhs)[:2]
+            step = min(1.0, 3.0 / max(np.max(np.abs(dx)), 1e-12))  # at most 3 % a move
+            x = np.clip(x + step * dx, lo, hi)
+            if np.max(np.abs(step * dx)) < 1e-4:
+                break
+        miss = state(x)[0] - X_f
+        if abs(miss) > 1e-3:
+            raise ValueError(f"no flap pair gives X_f = {X_f:g} % at these disturbances "
+                             f"(closest {X_f + miss:.2f} % at {x[0]:.1f}/{x[1]:.1f} %)")
+        return float(x[0]), float(x[1])
 
     def initialise(self, a_c_cmd: float, a_f_cmd: float,
                    disturbances: Mapping | None = None) -> dict[str, float]:

@@ -242,20 +242,24 @@ class Tube:
         self._guess_wb = T_wb
         return np.array([m_w, H_a, inlet.x_in, H_p, 0.0, T_wb])
 
-    def solve(self, inlet: TubeInlet, T_t, dense: bool = False):
+    def solve(self, inlet: TubeInlet, T_t, dense: bool = False, rtol: float | None = None):
         """Integrate from inlet to outlet with wall temperatures ``T_t`` (degC).
+
+        ``rtol`` overrides the parameters' relative tolerance (the steady
+        state's fixed point needs a smoother map than a step does).
 
         Returns
         -------
         TubeResult, and the ``solve_ivp`` solution if ``dense``.
         """
         p = self.p
+        rtol = p.rtol if rtol is None else rtol
         y0 = self.inlet_state(inlet)
         scale = np.array([max(abs(y0[0]), 0.1), abs(y0[1]), 1.0, abs(y0[3]), 0.01 * abs(y0[1]),
                           100.0])
         rhs = self._rhs_factory(inlet, T_t)
         sol = solve_ivp(rhs, (0.0, p.L), y0, method="RK45", t_eval=self.bounds,
-                        rtol=p.rtol, atol=p.rtol * scale, dense_output=dense)
+                        rtol=rtol, atol=rtol * scale, dense_output=dense)
         if not sol.success:
             raise RuntimeError(f"tube integration failed: {sol.message}")
         y1 = sol.y[:, -1]

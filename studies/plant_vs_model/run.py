@@ -1,12 +1,16 @@
 """Step responses of the PDE plant and of the grey-box model at nominal parameters.
 
 Each input or disturbance steps alone at t = 100 s from the operating point
-(a_c +5 %, a_f +5 %, T_hot +15 degC, q_f +3 t/h, X0 +5 points; d_f +12.5 %
+(a_c +1 %, a_f +1 %, T_hot +15 degC, q_f +3 t/h, X0 +5 points; d_f +12.5 %
 for the plant only, the model has no d_f), both with perfect flaps and no
-noise; the responses are drawn as deviations from each one's own initial
-steady state.  Writes ``docs/figures/plant_vs_model.png``, the plant's
-nominal profiles along the tube ``docs/figures/plant_profile.png`` and
-``studies/plant_vs_model/results/responses.csv`` (final deviations).
+noise, and held for 1800 s; the responses are drawn as deviations from each
+one's own initial steady state.  It also computes the steady-state gains of
+X_f, T_in and F_in per +1 % of each flap at the nominal point, and f_s times
+the X_f gain: the X_f error that stiction can leave.  Writes
+``docs/figures/plant_vs_model.png``, the plant's nominal profiles along the
+tube ``docs/figures/plant_profile.png`` and, under
+``studies/plant_vs_model/results/``, ``responses.csv`` (final deviations)
+and ``gains.csv``.
 
     .venv/bin/python studies/plant_vs_model/run.py
 """
@@ -27,8 +31,8 @@ PROFILE = HERE.parents[1] / "docs" / "figures" / "plant_profile.png"
 
 #: Step of each input: (column of the inputs table, size, label).
 STEPS = {
-    "a_c": ("a_c_cmd", 5.0, "a_c +5 %"),
-    "a_f": ("a_f_cmd", 5.0, "a_f +5 %"),
+    "a_c": ("a_c_cmd", 1.0, "a_c +1 %"),
+    "a_f": ("a_f_cmd", 1.0, "a_f +1 %"),
     "T_hot": ("T_hot", 15.0, "T_hot +15 degC"),
     "q_f": ("q_f", 3.0, "q_f +3 t/h"),
     "X0": ("X0", 5.0, "X0 +5 points"),
@@ -36,7 +40,7 @@ STEPS = {
 }
 OUTPUTS = (("X_f", "X_f [points]"), ("T_in", "T_in [K]"), ("T_out", "T_out [K]"),
            ("F_in", "F_in [kg/s]"))
-DURATION, T_STEP = 1800.0, 100.0
+DURATION, T_STEP = 1900.0, 100.0
 
 
 def compare() -> dict[str, dict[str, pd.DataFrame]]:
@@ -59,6 +63,41 @@ def compare() -> dict[str, dict[str, pd.DataFrame]]:
         model = None if name == "d_f" else simulate_model(inputs, params)
         out[name] = {"plant": plant, "model": model}
     return out
+
+
+def gains() -> pd.DataFrame:
+    """Steady-state gains per +1 % of each flap at the nominal point, plant and model.
+
+    Returns one row per (flap, source) with dX_f (points), dT_in (K), dF_in
+    (kg/s) per +1 % and ``stiction_X_f`` = f_s |dX_f| (points), the X_f
+    error a flap stuck f_s away from its target leaves.
+    """
+    from mdfpyomo.model.steady_state import solve_steady_state, steady_values
+    from mdfpyomo.plant import Plant
+
+    params = load_parameters()
+    op = params.operating
+    pp = load_plant_parameters()
+    plant = Plant(pp, actuator="perfect", op=op)
+
+    def plant_y(a_c, a_f):
+        _, mix, tube = plant.steady_state(a_c, a_f)
+        return {"X_f": tube.X_out, "T_in": mix.T_in, "F_in": mix.F_in}
+
+    def model_y(a_c, a_f):
+        v = steady_values(solve_steady_state(params, inputs={"a_c": a_c, "a_f": a_f}).ss)
+        return {"X_f": v["X"], "T_in": v["T_in"], "F_in": v["F_in"]}
+
+    rows = []
+    for source, fn in (("plant", plant_y), ("model", model_y)):
+        base = fn(op.a_c, op.a_f)
+        for flap, (dc, df) in (("a_c", (1.0, 0.0)), ("a_f", (0.0, 1.0))):
+            y = fn(op.a_c + dc, op.a_f + df)
+            g = {k: y[k] - base[k] for k in base}
+            rows.append({"flap": flap, "source": source, "dX_f": g["X_f"], "dT_in": g["T_in"],
+                         "dF_in": g["F_in"],
+                         "stiction_X_f": pp.actuators.f_s * abs(g["X_f"])})
+    return pd.DataFrame(rows)
 
 
 def final_deviations(data) -> pd.DataFrame:
@@ -155,6 +194,11 @@ def main() -> None:
     table.to_csv(HERE / "results" / "responses.csv", index=False, float_format="%.4g")
     plot(data)
     print(table.to_string(index=False, float_format=lambda v: f"{v:+.3f}"))
+    g = gains()
+    g.to_csv(HERE / "results" / "gains.csv", index=False, float_format="%.4g")
+    print("\nsteady-state gains per +1 % of flap at the nominal point "
+          "(stiction_X_f = f_s |dX_f|):")
+    print(g.to_string(index=False, float_format=lambda v: f"{v:+.3f}"))
     print(f"wrote {FIGURE}")
 
 

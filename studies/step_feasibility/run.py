@@ -1,97 +1,93 @@
-"""Can the plant reach the step test's set point inside 160 < T_in < 210 degC?
+"""Can the plant rest at each window's set point inside 160 < T_in < 210 degC?
 
-For each case it walks the step test's sequence of steady states: the set
-point before and after its +3-point step at nominal disturbances, then after
-each disturbance step in turn (T_hot +15 degC, q_f +3 t/h, X0 +dX0, d_f
-+12.5 %), each held.  At each it finds, with :meth:`Plant.rest_flaps`, the
-flap pair on a_c + a_f = 110 % (the NMPC's flap-sum target) at which the
-plant's steady X_f equals the set point, and prints the T_in and T_out
-there.  A case fits if every T_in is inside the limits; the margin is the
-distance to the nearer limit.
+For the step test and the noise test it walks the sequence of steady states
+the test asks for: the set point before and after its +3-point step at
+nominal disturbances, then after each disturbance step in turn (T_hot
++15 degC, q_f +3 t/h, X0 +5 points, d_f +12.5 %), each held.  At each it
+finds, with :meth:`Plant.rest_flaps`, the flap pair at which the plant's
+steady X_f equals the set point, chosen along that curve as the NMPC's
+regulariser chooses (nearest to ``T_in_ref`` and ``sum_ref``: what the
+controller aims for), and prints the flaps, F_in and T_in there.  For contrast it also prints the T_in the plant would need at
+the nominal flap sum (the air flow held, T_in doing all the work), which is
+what the old flap-sum regulariser asked for.
 
-Cases: the X0 step read as 5 points (DESIGN.md section 4 at first) and as
-5 % of X0 (2.5 points, the reading now used), on the plant of
-data/parameters/plant.toml; then, with the 5-point reading, operating
-points with less fibre per kg of air (q_f) and slower drying (eps_p, which
-raises the temperatures back), to show that re-centring does not make that
-reading fit.  The numbers are in docs/closed-loop.md, "Step sizes".
+A window passes if that resting point has both flaps inside 5..100 % and
+T_in inside the limits by at least 5 K.
+The numbers are in docs/closed-loop.md, "Step sizes and feasibility".
 
-    python studies/step_feasibility/run.py
+    .venv/bin/python studies/step_feasibility/run.py
 """
 
 from __future__ import annotations
 
-import dataclasses
-
 import pandas as pd
+from scipy.optimize import brentq
 
 from mdfpyomo.control.nmpc import NMPCConfig
 from mdfpyomo.loop.runner import scenario_events
 from mdfpyomo.parameters import load_parameters
 from mdfpyomo.plant.disturbances import STEP_ORDER, scenario_table
-from mdfpyomo.plant.parameters import load_plant_parameters, with_plant_overrides
+from mdfpyomo.plant.parameters import load_plant_parameters
 from mdfpyomo.plant.simulator import DISTURBANCES, Plant
 
-#: The controller's T_in limits and flap-sum target.
 _CFG = NMPCConfig()
-T_IN_MIN, T_IN_MAX = _CFG.T_in_min, _CFG.T_in_max
-FLAP_SUM = _CFG.sum_ref
-
-#: (label, step of X0 in points, operating-point overrides, plant overrides)
-CASES = (
-    ("X0 +5 points", 5.0, {}, {}),
-    ("X0 +5 % (2.5 points)", 2.5, {}, {}),
-    ("X0 +5 points, q_f 18 t/h", 5.0, {"q_f": 18.0}, {}),
-    ("X0 +5 points, q_f 16 t/h", 5.0, {"q_f": 16.0}, {}),
-    ("X0 +5 points, q_f 16.5 t/h, eps_p 0.05", 5.0, {"q_f": 16.5}, {"eps_p": 0.05}),
-    ("X0 +5 points, q_f 15 t/h, eps_p 0.042", 5.0, {"q_f": 15.0}, {"eps_p": 0.042}),
-)
+T_IN_MIN, T_IN_MAX, T_IN_REF = _CFG.T_in_min, _CFG.T_in_max, _CFG.T_in_ref
+U_MIN, U_MAX = _CFG.u_min, _CFG.u_max
 
 
-def walk(dX0: float, op_overrides: dict, plant_overrides: dict) -> pd.DataFrame:
-    """The step test's steady states for one case: one row per stage.
+def _T_in_at_sum(plant: Plant, X_f: float, flap_sum: float, dist: dict) -> float:
+    """T_in (degC) at which the plant rests at ``X_f`` with a_c + a_f = ``flap_sum``."""
+    def excess(a_c):
+        return plant.steady_state(a_c, flap_sum - a_c, dist)[2].X_out + dist["dX"] - X_f
+    try:
+        a_c = brentq(excess, 0.25 * flap_sum, 0.75 * flap_sum, xtol=1e-4)
+    except ValueError:
+        return float("nan")
+    return plant.steady_state(a_c, flap_sum - a_c, dist)[1].T_in
 
-    The stages are the rows of the step scenario's table at t = 0 and at
-    each step time, so this walks exactly the test the closed loop runs.
-    """
-    op = dataclasses.replace(load_parameters().operating, **op_overrides)
-    pp = with_plant_overrides(load_plant_parameters(), {**plant_overrides, "step_X0": dX0})
+
+def walk(scenario: str) -> pd.DataFrame:
+    """The test's steady states: one row per window (stage)."""
+    op = load_parameters().operating
+    pp = load_plant_parameters()
     plant = Plant(pp, actuator="perfect", op=op)
-    table = scenario_table("steps", op, pp).set_index("time_s")
+    table = scenario_table(scenario, op, pp, seed=0).set_index("time_s")
     times = [0.0] + scenario_events(pp, pp.scenario.t_end)
     rows = []
     for stage, t in zip(("start",) + STEP_ORDER, times):
         row = table.loc[t]
         X_f = float(row["X_fR"])
+        # the noise test's random processes are left out: its steady states
+        # are those of its step disturbances
         dist = {k: float(row[k]) for k in DISTURBANCES}
+        if scenario == "noise":
+            dist["dX"] = 0.0
+        out = {"window from s": t, "stage": stage, "X_fR": X_f}
         try:
-            a_c, a_f = plant.rest_flaps(X_f, FLAP_SUM, dist)
+            a_c, a_f = plant.rest_flaps(X_f, T_IN_REF, _CFG.sum_ref, _CFG.w_Tref, _CFG.w_sum,
+                                        dist)
+            _, mix, tube = plant.steady_state(a_c, a_f, dist)
+            out.update({"a_c": a_c, "a_f": a_f, "F_in": mix.F_in, "T_in": mix.T_in,
+                        "T_out": tube.T_out})
         except ValueError:
-            rows.append({"stage": stage, "X_f": X_f, "a_c": float("nan"),
-                         "T_in": float("nan"), "T_out": float("nan")})
-            continue
-        _, mix, tube = plant.steady_state(a_c, a_f, dist)
-        rows.append({"stage": stage, "X_f": X_f, "a_c": a_c, "T_in": mix.T_in,
-                     "T_out": tube.T_out})
+            out.update({"a_c": float("nan"), "a_f": float("nan"), "F_in": float("nan"),
+                        "T_in": float("nan"), "T_out": float("nan")})
+        out["T_in at nominal sum"] = _T_in_at_sum(plant, X_f, op.a_c + op.a_f, dist)
+        rows.append(out)
     return pd.DataFrame(rows)
 
 
 def main() -> None:
-    summary = []
-    for label, dX0, op_over, plant_over in CASES:
-        tab = walk(dX0, op_over, plant_over)
-        after = tab.iloc[1:]  # the test runs at the stepped set point from 300 s on
-        lo, hi = after["T_in"].min(), after["T_in"].max()
-        margin = min(lo - T_IN_MIN, T_IN_MAX - hi)
-        summary.append({
-            "case": label, "T_in start": tab["T_in"].iloc[0], "T_in min": lo, "T_in max": hi,
-            "span K": hi - lo, "margin K": margin,
-            "T_out range": f"{tab['T_out'].min():.0f}..{tab['T_out'].max():.0f}",
-            "fits": bool(margin >= 0.0)})
-        print(f"\n{label}")
+    for scenario in ("steps", "noise"):
+        tab = walk(scenario)
+        flaps_ok = bool((tab[["a_c", "a_f"]].ge(U_MIN) & tab[["a_c", "a_f"]].le(U_MAX)).all().all())
+        margin = float(min((tab["T_in"] - T_IN_MIN).min(), (T_IN_MAX - tab["T_in"]).min()))
+        print(f"\n{scenario} test: resting points at X_fR (regulariser targets T_in "
+              f"{T_IN_REF:g} degC, flap sum {_CFG.sum_ref:g} %)")
         print(tab.to_string(index=False, float_format=lambda x: f"{x:.1f}"))
-    print("\nsummary (T_in in degC; the limits are 160..210)")
-    print(pd.DataFrame(summary).to_string(index=False, float_format=lambda x: f"{x:.1f}"))
+        print(f"flaps inside {U_MIN:g}..{U_MAX:g} %: {flaps_ok}; T_in margin to "
+              f"{T_IN_MIN:g}..{T_IN_MAX:g} degC: {margin:.1f} K; "
+              f"passes (margin >= 5 K): {flaps_ok and margin >= 5.0}")
 
 
 if __name__ == "__main__":
