@@ -23,6 +23,7 @@ bench: setup
 	$(PY) benchmarks/model_build.py
 	$(PY) benchmarks/plant_step.py
 	$(PY) benchmarks/loop_step.py
+	$(PY) benchmarks/nmpc_model_loop.py
 	$(PY) benchmarks/fit.py
 
 clean:

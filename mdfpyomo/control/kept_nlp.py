@@ -43,6 +43,12 @@ class SolveStats:
     wall_s: float
     ipopt_s: float
     objective: float
+    eval_s: float = 0.0  # of ipopt_s: the function evaluations Ipopt asked for
+
+    @property
+    def ipopt_internal_s(self) -> float:
+        """Ipopt's own time (linear algebra, line search), without evaluations, s."""
+        return self.ipopt_s - self.eval_s
 
     @property
     def overhead_s(self) -> float:
@@ -55,7 +61,24 @@ class _BoundedNLP(CyIpoptNLP):
 
     def __init__(self, nlp, x_lb, x_ub, callback):
         self._xl, self._xu = x_lb, x_ub
+        self.eval_s = 0.0
         super().__init__(nlp, intermediate_callback=callback)
+
+    def _timed(name):
+        def method(self, *args):
+            t = time.perf_counter()
+            try:
+                return getattr(CyIpoptNLP, name)(self, *args)
+            finally:
+                self.eval_s += time.perf_counter() - t
+        return method
+
+    objective = _timed("objective")
+    gradient = _timed("gradient")
+    constraints = _timed("constraints")
+    jacobian = _timed("jacobian")
+    hessian = _timed("hessian")
+    del _timed
 
     def x_lb(self):
         return self._xl
@@ -157,7 +180,7 @@ class KeptNLP:
         problem.close()
         return SolveStats(success=success, status=status, message=str(message),
                           iterations=iters[0], wall_s=time.perf_counter() - t_start,
-                          ipopt_s=ipopt_s, objective=objective)
+                          ipopt_s=ipopt_s, objective=objective, eval_s=problem.eval_s)
 
 
 def time_shift_map(kept: KeptNLP, time, components, dt: float = 5.0) -> np.ndarray:
