@@ -159,8 +159,10 @@ class PeerResult:
 class CasadiNMPC:
     """Problem (17) in CasADi; the same ``solve`` interface as mdfpyomo's NMPC."""
 
-    def __init__(self, params: Parameters, cfg: NMPCConfig = NMPCConfig()):
+    def __init__(self, params: Parameters, cfg: NMPCConfig = NMPCConfig(),
+                 ipopt_options: dict | None = None):
         self.params, self.cfg = params, cfg
+        self._extra = dict(ipopt_options or {})
         self.eq = DryerEquations(params)
         self._build()
         self._prev = None
@@ -299,7 +301,7 @@ class CasadiNMPC:
                 "acceptable_tol": cfg.ipopt.get("acceptable_tol", 1e-4),
                 "max_iter": cfg.ipopt.get("max_iter", 200), "print_level": 0, "sb": "yes",
                 "mu_strategy": cfg.ipopt.get("mu_strategy", "adaptive"),
-                "max_cpu_time": cfg.max_cpu_time}
+                "max_cpu_time": cfg.max_cpu_time, **self._extra}
         warm = {**base, "warm_start_init_point": "yes", "warm_start_bound_push": 1e-6,
                 "warm_start_mult_bound_push": 1e-6, "mu_init": 1e-4}
         opts = {"print_time": False, "expand": True}

@@ -92,6 +92,12 @@ def enthalpy(T, W):
     return 1.006 * T + (2490.0 + 1.86 * T) * W
 
 
+def temperature(H, W):
+    """Temperature, degC, of humid air of enthalpy H (kJ/kg) and specific humidity
+    W (kg/kg): the inverse of :func:`enthalpy` at fixed W (linear in T)."""
+    return (H - 2490.0 * W) / (1.006 + 1.86 * W)
+
+
 def saturation_pressure(T):
     """Saturation vapour pressure over liquid water (Hyland-Wexler).
 

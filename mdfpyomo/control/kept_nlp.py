@@ -8,7 +8,9 @@ variables whose lower and upper bounds are equal; Ipopt's default
 ``fixed_variable_treatment=make_parameter`` takes them out of the problem.
 Each solve only writes those bounds, the primal start and the multipliers
 of the previous solve (dual warm start), and runs Ipopt on a fresh
-``CyIpoptNLP`` wrapper (cheap: no NL file, no AMPL evaluator rebuilt).
+``cyipopt.Problem`` (cheap: it only carries the bounds; the callbacks and
+the Jacobian and Hessian structures are kept, no NL file or AMPL evaluator
+is rebuilt).
 
 Timing of every solve is recorded in :class:`SolveStats`: the wall time of
 the whole call, the time inside Ipopt (including the function evaluations
@@ -23,7 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import pyomo.environ as pyo
-from pyomo.contrib.pynumero.interfaces.cyipopt_interface import CyIpoptNLP
+import cyipopt
+from cyipopt import CyIpoptEvaluationError
+from pyomo.contrib.pynumero.exceptions import PyNumeroEvaluationError
 from pyomo.contrib.pynumero.interfaces.pyomo_nlp import PyomoNLP
 
 from mdfpyomo.solver import ipopt as _check_solver
@@ -56,35 +60,102 @@ class SolveStats:
         return self.wall_s - self.ipopt_s
 
 
-class _BoundedNLP(CyIpoptNLP):
-    """CyIpoptNLP whose variable bounds are given, not read from the model."""
+class _Callbacks:
+    """The callbacks cyipopt calls, on one PyomoNLP, kept for every solve.
 
-    def __init__(self, nlp, x_lb, x_ub, callback):
-        self._xl, self._xu = x_lb, x_ub
+    Unlike pynumero's ``CyIpoptNLP`` (one per solve, each evaluating the
+    Jacobian and Hessian once for their structure), the structures are
+    taken once here; a new point is handed to the NLP only when it
+    differs from the last one (PyomoNLP then caches what it evaluated at
+    that point).  Evaluation time and the iteration count are recorded.
+    """
+
+    def __init__(self, nlp):
+        self.nlp = nlp
+        jac = nlp.evaluate_jacobian()
+        self._jac_rows, self._jac_cols = jac.row.copy(), jac.col.copy()
+        self._jac = jac
+        hess = nlp.evaluate_hessian_lag()
+        self._hess = hess
+        self._lower = hess.row >= hess.col
+        self._hess_rows = hess.row[self._lower].copy()
+        self._hess_cols = hess.col[self._lower].copy()
+        self._x = None
+        self._y = None
+        self._obj_factor = None
         self.eval_s = 0.0
-        super().__init__(nlp, intermediate_callback=callback)
+        self.iterations = 0
 
-    def _timed(name):
-        def method(self, *args):
-            t = time.perf_counter()
-            try:
-                return getattr(CyIpoptNLP, name)(self, *args)
-            finally:
-                self.eval_s += time.perf_counter() - t
-        return method
+    def _at(self, x):
+        if self._x is None or not np.array_equal(x, self._x):
+            self.nlp.set_primals(x)
+            self._x = x.copy()
 
-    objective = _timed("objective")
-    gradient = _timed("gradient")
-    constraints = _timed("constraints")
-    jacobian = _timed("jacobian")
-    hessian = _timed("hessian")
-    del _timed
+    def objective(self, x):
+        t = time.perf_counter()
+        try:
+            self._at(x)
+            return self.nlp.evaluate_objective()
+        except PyNumeroEvaluationError as exc:
+            raise CyIpoptEvaluationError(str(exc)) from exc
+        finally:
+            self.eval_s += time.perf_counter() - t
 
-    def x_lb(self):
-        return self._xl
+    def gradient(self, x):
+        t = time.perf_counter()
+        try:
+            self._at(x)
+            return self.nlp.evaluate_grad_objective()
+        except PyNumeroEvaluationError as exc:
+            raise CyIpoptEvaluationError(str(exc)) from exc
+        finally:
+            self.eval_s += time.perf_counter() - t
 
-    def x_ub(self):
-        return self._xu
+    def constraints(self, x):
+        t = time.perf_counter()
+        try:
+            self._at(x)
+            return self.nlp.evaluate_constraints()
+        except PyNumeroEvaluationError as exc:
+            raise CyIpoptEvaluationError(str(exc)) from exc
+        finally:
+            self.eval_s += time.perf_counter() - t
+
+    def jacobianstructure(self):
+        return self._jac_rows, self._jac_cols
+
+    def jacobian(self, x):
+        t = time.perf_counter()
+        try:
+            self._at(x)
+            return self.nlp.evaluate_jacobian(out=self._jac).data
+        except PyNumeroEvaluationError as exc:
+            raise CyIpoptEvaluationError(str(exc)) from exc
+        finally:
+            self.eval_s += time.perf_counter() - t
+
+    def hessianstructure(self):
+        return self._hess_rows, self._hess_cols
+
+    def hessian(self, x, y, obj_factor):
+        t = time.perf_counter()
+        try:
+            self._at(x)
+            if self._y is None or not np.array_equal(y, self._y):
+                self.nlp.set_duals(y)
+                self._y = y.copy()
+            if obj_factor != self._obj_factor:
+                self.nlp.set_obj_factor(obj_factor)
+                self._obj_factor = obj_factor
+            return self.nlp.evaluate_hessian_lag(out=self._hess).data[self._lower]
+        except PyNumeroEvaluationError as exc:
+            raise CyIpoptEvaluationError(str(exc)) from exc
+        finally:
+            self.eval_s += time.perf_counter() - t
+
+    def intermediate(self, alg_mod, iter_count, *args):
+        self.iterations = iter_count
+        return True
 
 
 class KeptNLP:
@@ -109,6 +180,9 @@ class KeptNLP:
         self._param_idx = np.asarray(self.nlp.get_primal_indices(self.parameters), dtype=int)
         self._lb = self.nlp.primals_lb().copy()
         self._ub = self.nlp.primals_ub().copy()
+        self._gl = self.nlp.constraints_lb().copy()
+        self._gu = self.nlp.constraints_ub().copy()
+        self._cb = _Callbacks(self.nlp)
         self.options = dict(options or {})
         self._duals = None  # (mult_g, zl, zu) of the last successful solve
 
@@ -141,15 +215,12 @@ class KeptNLP:
         ub[self._param_idx] = p
         # Ipopt insists on a start inside the bounds it was given
         x0 = np.clip(x0, lb, ub)
-        iters = [0]
-
-        def callback(nlp, alg_mod, iter_count, *args):
-            iters[0] = iter_count
-            return True
-
-        problem = _BoundedNLP(self.nlp, lb, ub, callback)
+        cb = self._cb
+        cb.eval_s, cb.iterations = 0.0, 0
+        problem = cyipopt.Problem(n=len(x0), m=len(self._gl), problem_obj=cb, lb=lb, ub=ub,
+                                  cl=self._gl, cu=self._gu)
         options = dict(self.options)
-        lagrange, zl, zu = None, None, None
+        lagrange, zl, zu = [], [], []  # cyipopt's "none given"
         if self._duals is not None:
             lagrange, zl, zu = self._duals
             options.setdefault("warm_start_init_point", "yes")
@@ -179,8 +250,8 @@ class KeptNLP:
             self._duals = None
         problem.close()
         return SolveStats(success=success, status=status, message=str(message),
-                          iterations=iters[0], wall_s=time.perf_counter() - t_start,
-                          ipopt_s=ipopt_s, objective=objective, eval_s=problem.eval_s)
+                          iterations=cb.iterations, wall_s=time.perf_counter() - t_start,
+                          ipopt_s=ipopt_s, objective=objective, eval_s=cb.eval_s)
 
 
 def time_shift_map(kept: KeptNLP, time, components, dt: float = 5.0) -> np.ndarray:

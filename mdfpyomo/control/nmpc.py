@@ -161,8 +161,8 @@ class NMPC:
             getattr(ss, i)[0].unfix()
             getattr(ss, i)[0].setlb(cfg.u_min)
             getattr(ss, i)[0].setub(cfg.u_max)
-        ss.T_in[0].setlb(cfg.T_in_min)
-        ss.T_in[0].setub(cfg.T_in_max)
+        m.T_ins_eqn = pyo.Constraint(expr=pyo.inequality(
+            cfg.T_in_min * u.delta_degC, ss.T_in[0], cfg.T_in_max * u.delta_degC))
         # the steady state shares the estimated parameters with the horizon
         for name in ("K_f", "K_T", "gamma1"):
             getattr(ss, name).unfix()
@@ -321,7 +321,7 @@ class NMPC:
             self._last_plan = plan
             return NMPCResult(u={i: float(plan[0, j]) for j, i in enumerate(FLAPS)},
                               u_s={i: float(getattr(m.ss, i)[0].value) for i in FLAPS},
-                              X_fs=float(m.ss.X_f[0].value), T_ins=float(m.ss.T_in[0].value),
+                              X_fs=float(m.ss.X_f[0].value), T_ins=float(pyo.value(m.ss.T_in[0])),
                               plan=plan, stats=stats, success=True)
         # failure: the next move of the previous plan (or hold the last command)
         if self._last_plan is not None and len(self._last_plan) > 1:
@@ -357,5 +357,5 @@ def apply_values_ss(b, values: dict) -> None:
     """Set the free variables of a steady-state block from a values dict."""
     for name, v in values.items():
         var = getattr(b, name, None)
-        if var is not None and not var[0].fixed:
+        if var is not None and var.ctype is pyo.Var and not var[0].fixed:
             var[0].set_value(v)

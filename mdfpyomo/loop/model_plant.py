@@ -11,6 +11,7 @@ from the past samples.
 from __future__ import annotations
 
 import numpy as np
+import pyomo.environ as pyo
 
 from mdfpyomo.control.kept_nlp import KeptNLP
 from mdfpyomo.model.dryer import DISTURBANCES
@@ -74,7 +75,7 @@ class ModelPlant:
         self.time += 5.0
         b.T_t[t0].set_value(b.T_t[t1].value)
         b.X_f[t0].set_value(b.X_f[t1].value)
-        return {n: float(getattr(b, n)[t1].value) for n in ("X_f", "T_in", "T_out", "F_in")}
+        return {n: float(pyo.value(getattr(b, n)[t1])) for n in ("X_f", "T_in", "T_out", "F_in")}
 
     def true_values(self) -> dict:
         """Internal values at the current time (T_t, X, X0 ...)."""

@@ -14,16 +14,19 @@ X, X_f in % (wet basis); ``q_f`` in t/h; flows in kg/s; ``W_amb``,
 ``W_out`` specific humidities in kg/kg.  With ``x = X/100`` and
 ``q = q_f`` in kg/s:
 
-Mixing chamber
+Mixing chamber: explicit, Pyomo Expressions (no NLP variables)
 
-- ``flow_total_eqn`` (13):   F_in = K_f (1 - exp(-7.1 (a_c + a_f)/100))
-- ``flow_ratio_eqn`` (14):   F_hot sqrt(a_f) = K_T F_amb sqrt(a_c)
-- ``mixing_mass_eqn`` (4):   F_in = F_amb + F_hot
-- ``mixing_energy_eqn`` (5): F_in H(T_in, W) = F_amb H(T_amb, W) + F_hot H(T_hot, W)
+- ``F_in`` (13):             F_in = K_f (1 - exp(-7.1 (a_c + a_f)/100))
+- ``phi_hot`` (14) with (4): F_hot / F_in = K_T sqrt(a_c) / (sqrt(a_f) + K_T sqrt(a_c)),
+                             i.e. F_hot sqrt(a_f) = K_T F_amb sqrt(a_c) and F_in = F_amb + F_hot;
+                             ``F_hot`` = phi_hot F_in, ``F_amb`` = F_in - F_hot
+- ``H_in``, ``T_in`` (5):    H_in = H(T_in, W) = (1 - phi_hot) H(T_amb, W) + phi_hot H(T_hot, W)
+                             (F_in cancels), T_in from the inverse of (6)
+                             (``properties.temperature``)
 
 Drying tube (wet basis, DESIGN.md section 4)
 
-- ``tube_mass_eqn`` (7):     F_out = F_in + E
+- ``F_out`` (7), Expression: F_out = F_in + E
 - ``tube_water_eqn`` (7):    q x0 = E + (q - E) x
 - ``humidity_out_eqn``:      F_out W_out = F_in W + E
 - ``tube_energy_eqn`` (8):   F_in H(T_in, W) + q ((1-x0) C_pf + x0 C_pw) T_fin
@@ -32,8 +35,10 @@ Drying tube (wet basis, DESIGN.md section 4)
   (the fibre leaves at the outlet air temperature T_out)
 - ``Q_T`` (9):               Q_T = dT_M A U,  dT_M = (T_in + T_out)/2 - T_t
 - ``wall_ode_eqn`` (10):     (m_t C_pt + m_w C_pl) dT_t/dt = Q_T - Q_ins
-- ``insulation_eqn`` (11):   Q_ins = (T_t - T_w) A_e k/(e_w + e_t)
-                             = (T_w - T_amb) A_e U_e
+- ``Q_ins``, ``T_w`` (11), Expressions: Q_ins = (T_t - T_w) A_e k/(e_w + e_t)
+                             = (T_w - T_amb) A_e U_e, solved:
+                             Q_ins = A_e (T_t - T_amb) / ((e_w + e_t)/k + 1/U_e),
+                             T_w = T_amb + Q_ins / (A_e U_e)
 - ``humidity_law_eqn`` (15)-(16):
                              x = gamma1 - gamma2 (T_out - T_wb)/dT_scale,
                              gamma2 = 0.9 gamma1 + 0.13
@@ -42,10 +47,16 @@ Drying tube (wet basis, DESIGN.md section 4)
 
 Cyclone and delay
 
-- ``delay_eqn``:             X_delayed(t) = X(t - t_d), or the history
-                             ``X_hist(t)`` while t - t_d lies before the
-                             horizon; in steady state X_delayed = X
+- ``X_delayed``, Expression: X(t - t_d), or the history ``X_hist(t)`` while
+                             t - t_d lies before the horizon; in steady
+                             state X_delayed = X
 - ``cyclone_ode_eqn`` (12):  tau dX_f/dt = X_delayed - X_f
+
+Why Expressions: every quantity with an explicit solution is substituted
+rather than solved for, so that the NLP holds only the tube's implicit
+variables (E, X, W_out, T_out, T_wb) and the states (docs/speed.md: the
+NMPC's NLP shrinks from 2 340 to about 1 300 free variables).  Read them
+with ``pyo.value(b.T_in[t])``; :func:`steady_values` includes them.
 """
 
 from __future__ import annotations
@@ -90,10 +101,12 @@ OUTPUTS = ("X_f", "T_in", "F_in", "T_out")
 #: Scalar parameter Vars that estimation may unfix.
 PARAMETER_VARS = ("K_f", "K_T", "gamma1", "tau", "U")
 
+#: Explicit quantities: time-indexed Expressions, read like the variables.
+EXPLICIT = ("F_in", "F_hot", "F_amb", "T_in", "F_out", "Q_ins", "T_w", "X_delayed")
+
 # Typical values: initial guesses before the steady state is solved.
-_GUESS = {"F_in": 55.0, "F_hot": 27.0, "F_amb": 28.0, "T_in": 185.0,
-          "E": 2.5, "F_out": 57.5, "X": 10.0, "W_out": 0.05, "T_out": 75.0,
-          "T_wb": 46.0, "T_w": 25.0, "X_delayed": 10.0, "T_t": 130.0, "X_f": 10.0}
+_GUESS = {"E": 2.5, "X": 10.0, "W_out": 0.05, "T_out": 75.0, "T_wb": 46.0,
+          "T_t": 130.0, "X_f": 10.0}
 
 
 def _H(T, W):
@@ -169,23 +182,71 @@ def build_dryer(b, time, params: DryerParameters, cfg: DryerConfig = DryerConfig
         setattr(b, name, pyo.Var(time, initialize=_GUESS[name], bounds=bounds,
                                  units=units, doc=doc))
 
-    var("F_in", u.kg / u.s, "air flow into the tube", (0.0, None))
-    var("F_hot", u.kg / u.s, "hot-gas flow", (0.0, None))
-    var("F_amb", u.kg / u.s, "ambient-air flow", (0.0, None))
-    var("T_in", DEG, "air temperature at the tube inlet, degC", (-50.0, 600.0))
     var("E", u.kg / u.s, "evaporated water flow", (None, None))
-    var("F_out", u.kg / u.s, "humid-air flow at the tube outlet", (0.0, None))
     var("X", PCT, "fibre moisture at the tube outlet, % wet basis", (0.0, 100.0))
     var("W_out", u.dimensionless, "outlet specific humidity, kg/kg", (1e-6, 0.6))
     var("T_out", DEG, "air temperature at the tube outlet, degC", (0.0, 400.0))
     var("T_wb", DEG, "outlet wet-bulb temperature, degC", (-20.0, 150.0))
-    var("T_w", DEG, "mean temperature of the covering, degC", (-50.0, 400.0))
-    var("X_delayed", PCT, "X(t - t_d) entering the cyclone, %", (0.0, 100.0))
     var("T_t", DEG, "tube wall temperature, degC (state)", (-50.0, 400.0))
     var("X_f", PCT, "dry-fibre moisture after the cyclone, % (state, measured)",
         (0.0, 100.0))
 
+    # --- delay: X(t - t_d), explicit ------------------------------------------
+    if dynamic:
+        b.X_hist = pyo.Var(time, initialize=10.0, units=PCT,
+                           doc="X at t - t_d for t - t_d before the horizon start, %")
+        b.X_hist.fix()
+
+        @b.Expression(time, doc="X(t - t_d) entering the cyclone, %")
+        def X_delayed(b, t):
+            t0 = time.first()
+            if t - b.t_d < t0 - 1e-6:
+                return b.X_hist[t]
+            k = time.find_nearest_index(t - b.t_d, tolerance=1e-6)
+            if k is None:
+                # sample points exist before discretisation; collocation
+                # points then map onto collocation points
+                raise ValueError(f"the delay t_d = {b.t_d} s must be a multiple of the "
+                                 "sample time, so that t - t_d is a point of the horizon")
+            return b.X[time.at(k)]
+
+    else:
+        @b.Expression(time, doc="steady state: no delay")
+        def X_delayed(b, t):
+            return b.X[t]
+
+    # --- mixing chamber (4), (5), (13), (14): explicit ----------------------
+    @b.Expression(time, doc="(13): air flow into the tube, kg/s")
+    def F_in(b, t):
+        return b.K_f * (1 - pyo.exp(-7.1 * (b.a_c[t] + b.a_f[t]) / (100 * PCT)))
+
+    @b.Expression(time, doc="(14) with (4): the hot-gas share F_hot / F_in")
+    def phi_hot(b, t):
+        hot = b.K_T * b.a_c[t] ** 0.5
+        return hot / (b.a_f[t] ** 0.5 + hot)
+
+    @b.Expression(time, doc="hot-gas flow, kg/s")
+    def F_hot(b, t):
+        return b.phi_hot[t] * b.F_in[t]
+
+    @b.Expression(time, doc="(4): ambient-air flow, kg/s")
+    def F_amb(b, t):
+        return b.F_in[t] - b.F_hot[t]
+
+    @b.Expression(time, doc="(5) divided by F_in: enthalpy of the mixed air, kJ/kg")
+    def H_in(b, t):
+        W = b.W_amb[t]
+        return (1 - b.phi_hot[t]) * _H(b.T_amb[t], W) + b.phi_hot[t] * _H(b.T_hot[t], W)
+
+    @b.Expression(time, doc="(5), (6): air temperature at the tube inlet, degC")
+    def T_in(b, t):
+        return properties.temperature(b.H_in[t] / (u.kJ / u.kg), b.W_amb[t]) * DEG
+
     # --- expressions shared by the dynamic and steady-state forms ----------
+    @b.Expression(time, doc="(7), air side: humid-air flow at the tube outlet, kg/s")
+    def F_out(b, t):
+        return b.F_in[t] + b.E[t]
+
     b.gamma2 = pyo.Expression(expr=0.9 * b.gamma1 + 0.13, doc="(16)")
 
     @b.Expression(time, doc="dT_M of (9): mean air temperature minus T_t")
@@ -196,9 +257,14 @@ def build_dryer(b, time, params: DryerParameters, cfg: DryerConfig = DryerConfig
     def Q_T(b, t):
         return u.convert(b.dT_M[t] * b.A * b.U, to_units=u.kW)
 
-    @b.Expression(time, doc="heat through the covering, kW, (10)-(11)")
+    @b.Expression(time, doc="(11): heat through the covering, kW (conduction, then convection)")
     def Q_ins(b, t):
-        return u.convert((b.T_t[t] - b.T_w[t]) * b.A_e * b.k / b.e_wall, to_units=u.kW)
+        return u.convert((b.T_t[t] - b.T_amb[t]) * b.A_e / (b.e_wall / b.k + 1 / b.U_e),
+                         to_units=u.kW)
+
+    @b.Expression(time, doc="(11): mean temperature of the covering, degC")
+    def T_w(b, t):
+        return b.T_amb[t] + u.convert(b.Q_ins[t] / (b.A_e * b.U_e), to_units=DEG)
 
     @b.Expression(time, doc="q_f in kg/s")
     def q_kgps(b, t):
@@ -212,31 +278,7 @@ def build_dryer(b, time, params: DryerParameters, cfg: DryerConfig = DryerConfig
     def X_f_rhs(b, t):
         return (b.X_delayed[t] - b.X_f[t]) / b.tau
 
-    # --- mixing chamber ------------------------------------------------------
-    @b.Constraint(time, doc="(13)")
-    def flow_total_eqn(b, t):
-        return b.F_in[t] == b.K_f * (1 - pyo.exp(-7.1 * (b.a_c[t] + b.a_f[t]) / (100 * PCT)))
-
-    @b.Constraint(time, doc="(14), multiplied out to avoid the division")
-    def flow_ratio_eqn(b, t):
-        return b.F_hot[t] * b.a_f[t] ** 0.5 == b.K_T * b.F_amb[t] * b.a_c[t] ** 0.5
-
-    @b.Constraint(time, doc="(4)")
-    def mixing_mass_eqn(b, t):
-        return b.F_in[t] == b.F_amb[t] + b.F_hot[t]
-
-    # Energy balances are divided by 1 MW so that their residuals are O(1).
-    @b.Constraint(time, doc="(5)")
-    def mixing_energy_eqn(b, t):
-        W = b.W_amb[t]
-        return (b.F_in[t] * _H(b.T_in[t], W) - b.F_amb[t] * _H(b.T_amb[t], W)
-                - b.F_hot[t] * _H(b.T_hot[t], W)) / (1000 * u.kW) == 0
-
     # --- drying tube --------------------------------------------------------
-    @b.Constraint(time, doc="(7), air side")
-    def tube_mass_eqn(b, t):
-        return b.F_out[t] == b.F_in[t] + b.E[t]
-
     @b.Constraint(time, doc="(7), water in the fibre, wet basis")
     def tube_water_eqn(b, t):
         q = b.q_kgps[t]
@@ -252,17 +294,12 @@ def build_dryer(b, time, params: DryerParameters, cfg: DryerConfig = DryerConfig
         q = b.q_kgps[t]
         x0 = b.X0[t] / (100 * PCT)
         x = b.X[t] / (100 * PCT)
-        inflow = (b.F_in[t] * _H(b.T_in[t], b.W_amb[t])
+        inflow = (b.F_in[t] * b.H_in[t]
                   + q * ((1 - x0) * b.C_pf + x0 * b.C_pw) * b.T_fin)
         outflow = (b.Q_T[t] + b.F_out[t] * _H(b.T_out[t], b.W_out[t])
                    + q * (1 - x0) * b.C_pf * b.T_out[t]
                    + (q - b.E[t]) * x * b.C_pw * b.T_out[t])
         return (inflow - outflow) / (1000 * u.kW) == 0
-
-    @b.Constraint(time, doc="(11)")
-    def insulation_eqn(b, t):
-        return b.Q_ins[t] == u.convert((b.T_w[t] - b.T_amb[t]) * b.A_e * b.U_e,
-                                       to_units=u.kW)
 
     @b.Constraint(time, doc="(15)-(16)")
     def humidity_law_eqn(b, t):
@@ -283,23 +320,8 @@ def build_dryer(b, time, params: DryerParameters, cfg: DryerConfig = DryerConfig
 
     # --- delay, cyclone and wall dynamics -----------------------------------
     if dynamic:
-        b.X_hist = pyo.Var(time, initialize=10.0, units=PCT,
-                           doc="X at t - t_d for t - t_d before the horizon start, %")
-        b.X_hist.fix()
         b.dT_t_dt = DerivativeVar(b.T_t, wrt=time, initialize=0.0, units=u.K / u.s)
         b.dX_f_dt = DerivativeVar(b.X_f, wrt=time, initialize=0.0, units=PCT / u.s)
-
-        @b.Constraint(time, doc="X_delayed(t) = X(t - t_d)")
-        def delay_eqn(b, t):
-            t0 = time.first()
-            if t - b.t_d < t0 - 1e-6:
-                return b.X_delayed[t] == b.X_hist[t]
-            k = time.find_nearest_index(t - b.t_d, tolerance=1e-6)
-            if k is None:
-                # Before discretisation only the sample points exist; the
-                # rule runs again for every point pyomo.dae adds.
-                return pyo.Constraint.Skip
-            return b.X_delayed[t] == b.X[time.at(k)]
 
         @b.Constraint(time, doc="(10)")
         def wall_ode_eqn(b, t):
@@ -309,10 +331,6 @@ def build_dryer(b, time, params: DryerParameters, cfg: DryerConfig = DryerConfig
         def cyclone_ode_eqn(b, t):
             return b.dX_f_dt[t] == b.X_f_rhs[t]
     else:
-        @b.Constraint(time, doc="steady state: no delay")
-        def delay_eqn(b, t):
-            return b.X_delayed[t] == b.X[t]
-
         @b.Constraint(time, doc="(10) at steady state")
         def wall_ode_eqn(b, t):
             return b.T_t_rhs[t] * u.s / u.K == 0

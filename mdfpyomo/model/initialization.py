@@ -57,7 +57,7 @@ def apply_values(b, values: dict[str, float]) -> None:
     """Set every free time-indexed variable of ``b`` named in ``values``, at all points."""
     for name, v in values.items():
         var = getattr(b, name)
-        if name in INPUTS + DISTURBANCES:
+        if name in INPUTS + DISTURBANCES or var.ctype is not pyo.Var:
             continue
         for t in var.index_set():
             if not var[t].fixed:
