@@ -48,6 +48,7 @@ from pyomo.environ import units as u
 from mdfpyomo.control.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
 from mdfpyomo.model.discretization import discretize, make_horizon, sample_index, sample_points
 from mdfpyomo.model.dryer import DISTURBANCES, DryerConfig, build_dryer
+from mdfpyomo.model.elimination import substitute
 from mdfpyomo.model.initialization import apply_values
 from mdfpyomo.model.steady_state import build_steady_state, solve_steady_state, steady_values
 from mdfpyomo.parameters import Parameters, with_overrides
@@ -215,6 +216,10 @@ class NMPC:
         extra = self._extra_costs(m)
         m.obj = pyo.Objective(expr=m.cost_track + m.cost_du + m.cost_offset + m.cost_sum
                               + m.cost_soft + extra)
+        # the positions are explicit in the decisions: substitute them (the
+        # Pyomo Vars a_c[t], a_f[t], t > t0, keep stale values)
+        substitute(m, [(getattr(d, i)[t], m.applied_eqn[i, t].expr.args[1], m.applied_eqn[i, t])
+                       for i in FLAPS for t in later])
         return m
 
     def _applied(self, m, i, k):

@@ -18,6 +18,7 @@ import math
 import numpy as np
 import pyomo.environ as pyo
 from pyomo.dae import ContinuousSet
+from pyomo.environ import units as u
 
 from mdfpyomo.logs import SAMPLE_TIME
 
@@ -61,6 +62,40 @@ def discretize(m, time: ContinuousSet, sample_time: float = SAMPLE_TIME, ncp: in
         m, wrt=time, nfe=nfe, ncp=ncp, scheme="LAGRANGE-RADAU")
     for var in fixed:
         var.fix()
+    eliminate_derivatives(m, time)
+
+
+def eliminate_derivatives(m, time: ContinuousSet) -> None:
+    """Substitute pyomo.dae's collocation formula for every derivative w.r.t. ``time``.
+
+    pyomo.dae writes dx/dt(t) as a variable with its own equation
+    ``dxdt_disc_eq[t]: dxdt[t] == sum_j x(t_j) l_j'(t) / h``; here that sum
+    takes the place of ``dxdt[t]`` in the model's ODE (e.g. ``wall_ode_eqn``)
+    and the variable and its equation leave the NLP (same solution, one
+    variable and one equation fewer per point and state).  At the first
+    point, where no formula exists, the derivative stays a variable held
+    by the ODE alone (which keeps every input of the first point, e.g. the
+    delay history there, in the NLP).  The substituted derivative Vars
+    keep stale values.  The sum carries no time unit (pyomo.dae's sets have
+    none), so it is divided by seconds.
+    """
+    from pyomo.dae import DerivativeVar
+
+    from mdfpyomo.model.elimination import substitute
+
+    definitions = []
+    # after discretisation pyomo.dae files its DerivativeVars under Var
+    for dv in list(m.component_objects(pyo.Var, descend_into=True)):
+        if not isinstance(dv, DerivativeVar) or not any(
+                s is time for s in dv.get_continuousset_list()):
+            continue
+        disc = dv.parent_block().component(dv.local_name + "_disc_eq")
+        for t, c in disc.items():
+            lhs, rhs = c.expr.args
+            if lhs is not dv[t]:
+                raise RuntimeError(f"unexpected form of {c.name}")
+            definitions.append((dv[t], rhs / u.s, c))
+    substitute(m, definitions)
 
 
 def sample_index(time, t: float, sample_time: float = SAMPLE_TIME) -> int:

@@ -1,0 +1,55 @@
+"""Substitution of variables that an equality defines explicitly, v = e(x).
+
+Given pairs (v, e, c) where the active equality ``c`` reads v = e, every
+active Constraint and Objective and every named Expression of a model that
+contains ``v`` gets ``e`` in its place, and ``c`` is deactivated: ``v`` and
+``c`` leave the NLP, whose solution is unchanged (the same equations, one
+variable and one equation fewer each).  Named Expressions are edited in
+place, not inlined, so that the NL file still shares them.
+
+``v`` stays in the Pyomo model with a stale value; :func:`update_values`
+sets it from ``e`` after a solve.
+
+Used for the collocation equations of the derivatives
+(:func:`mdfpyomo.model.discretization.discretize`) and for the flap positions
+of the NMPC (:mod:`mdfpyomo.control.nmpc`).
+"""
+
+from __future__ import annotations
+
+import pyomo.environ as pyo
+from pyomo.core.expr.visitor import replace_expressions
+
+
+def substitute(model, definitions) -> None:
+    """Replace every ``v`` by ``e`` in ``model`` and deactivate the equalities.
+
+    Parameters
+    ----------
+    model : block to edit (with its sub-blocks).
+    definitions : iterable of ``(v, e, c)``: a VarData, its defining
+        expression (which must not contain another substituted ``v``) and the
+        ConstraintData ``v == e`` (or None if there is none to deactivate).
+    """
+    definitions = list(definitions)
+    smap = {id(v): e for v, e, _ in definitions}
+    for _, _, c in definitions:
+        if c is not None:
+            c.deactivate()
+
+    def new(expr):
+        return replace_expressions(expr, smap, descend_into_named_expressions=False,
+                                   remove_named_expressions=False)
+
+    for e in model.component_data_objects(pyo.Expression, descend_into=True):
+        e.set_value(new(e.expr))
+    for c in model.component_data_objects(pyo.Constraint, active=True, descend_into=True):
+        c.set_value(new(c.expr))
+    for o in model.component_data_objects(pyo.Objective, active=True, descend_into=True):
+        o.set_value(new(o.expr))
+
+
+def update_values(definitions) -> None:
+    """Set each substituted ``v`` to the value of its expression ``e``."""
+    for v, e, _ in definitions:
+        v.set_value(pyo.value(e), skip_validation=True)
