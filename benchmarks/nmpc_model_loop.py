@@ -21,6 +21,10 @@ The first solve (cold, from the steady state) is excluded from the
 statistics.
 
     .venv/bin/python benchmarks/nmpc_model_loop.py [--steps 60] [--json OUT.json]
+    .venv/bin/python benchmarks/nmpc_model_loop.py --mhe [--steps 60]
+
+``--mhe`` times mdfpyomo's MHE (N = 24) instead, on the same plant with the
+nominal flaps and the T_hot step, fed the true measurements.
 """
 
 from __future__ import annotations
@@ -156,18 +160,48 @@ def make_mdfpyomo(params: Parameters):
     return ctl, nlp_size(ctl.kept)
 
 
+def mhe_rows(params: Parameters, steps: int) -> tuple[list[dict], tuple[int, int]]:
+    """The MHE of mdfpyomo on the scenario's plant (nominal flaps, T_hot step), timed."""
+    from mdfpyomo.estimation.mhe import MHE
+
+    op = params.operating
+    pos = {"a_c": op.a_c, "a_f": op.a_f}
+    _, dist = scenario_inputs(params, 0)
+    plant = ModelPlant(params, {**pos, **dist})
+    y = plant.step(pos, dist)
+    mhe = MHE(params)
+    mhe.start(y, {**pos, **{k: dist[k] for k in MEASURED}})
+    rows = []
+    for k in range(steps):
+        t0 = time.perf_counter()
+        r = mhe.update(y, {**pos, **{k2: dist[k2] for k2 in MEASURED}})
+        wall = time.perf_counter() - t0
+        s = r.stats
+        rows.append({"k": k, "wall_s": wall, "ipopt_s": s.ipopt_s, "eval_s": s.eval_s,
+                     "iterations": s.iterations, "success": bool(r.success)})
+        _, dist = scenario_inputs(params, k)
+        y = plant.step(pos, dist)
+    return rows, nlp_size(mhe.kept)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=60)
     ap.add_argument("--json", default=None, help="write the summary to this JSON file")
+    ap.add_argument("--mhe", action="store_true",
+                    help="time mdfpyomo's MHE on the same plant instead of the NMPC")
     args = ap.parse_args(argv)
     params = load_parameters()
-    ctl, (n_var, n_con) = make_mdfpyomo(params)
-    run = ScenarioRun(ctl, params)
-    for _ in range(args.steps):
-        run.step()
-    s = summary(run.rows, n_var, n_con)
-    print_table("mdfpyomo NMPC", s)
+    if args.mhe:
+        name, (rows, (n_var, n_con)) = "mdfpyomo MHE", mhe_rows(params, args.steps)
+    else:
+        ctl, (n_var, n_con) = make_mdfpyomo(params)
+        run = ScenarioRun(ctl, params)
+        for _ in range(args.steps):
+            run.step()
+        name, rows = "mdfpyomo NMPC", run.rows
+    s = summary(rows, n_var, n_con)
+    print_table(name, s)
     if args.json:
         with open(args.json, "w") as f:
             json.dump(s, f, indent=2)

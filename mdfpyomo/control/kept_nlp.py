@@ -86,61 +86,39 @@ class _Callbacks:
         self.eval_s = 0.0
         self.iterations = 0
 
-    def _at(self, x):
-        if self._x is None or not np.array_equal(x, self._x):
-            self.nlp.set_primals(x)
-            self._x = x.copy()
+    def _eval(self, x, evaluate):
+        """``evaluate()`` at point ``x``, timed; an AMPL evaluation error is Ipopt's."""
+        t = time.perf_counter()
+        try:
+            if self._x is None or not np.array_equal(x, self._x):
+                self.nlp.set_primals(x)
+                self._x = x.copy()
+            return evaluate()
+        except PyNumeroEvaluationError as exc:
+            raise CyIpoptEvaluationError(str(exc)) from exc
+        finally:
+            self.eval_s += time.perf_counter() - t
 
     def objective(self, x):
-        t = time.perf_counter()
-        try:
-            self._at(x)
-            return self.nlp.evaluate_objective()
-        except PyNumeroEvaluationError as exc:
-            raise CyIpoptEvaluationError(str(exc)) from exc
-        finally:
-            self.eval_s += time.perf_counter() - t
+        return self._eval(x, self.nlp.evaluate_objective)
 
     def gradient(self, x):
-        t = time.perf_counter()
-        try:
-            self._at(x)
-            return self.nlp.evaluate_grad_objective()
-        except PyNumeroEvaluationError as exc:
-            raise CyIpoptEvaluationError(str(exc)) from exc
-        finally:
-            self.eval_s += time.perf_counter() - t
+        return self._eval(x, self.nlp.evaluate_grad_objective)
 
     def constraints(self, x):
-        t = time.perf_counter()
-        try:
-            self._at(x)
-            return self.nlp.evaluate_constraints()
-        except PyNumeroEvaluationError as exc:
-            raise CyIpoptEvaluationError(str(exc)) from exc
-        finally:
-            self.eval_s += time.perf_counter() - t
+        return self._eval(x, self.nlp.evaluate_constraints)
 
     def jacobianstructure(self):
         return self._jac_rows, self._jac_cols
 
     def jacobian(self, x):
-        t = time.perf_counter()
-        try:
-            self._at(x)
-            return self.nlp.evaluate_jacobian(out=self._jac).data
-        except PyNumeroEvaluationError as exc:
-            raise CyIpoptEvaluationError(str(exc)) from exc
-        finally:
-            self.eval_s += time.perf_counter() - t
+        return self._eval(x, lambda: self.nlp.evaluate_jacobian(out=self._jac).data)
 
     def hessianstructure(self):
         return self._hess_rows, self._hess_cols
 
     def hessian(self, x, y, obj_factor):
-        t = time.perf_counter()
-        try:
-            self._at(x)
+        def evaluate():
             if self._y is None or not np.array_equal(y, self._y):
                 self.nlp.set_duals(y)
                 self._y = y.copy()
@@ -148,10 +126,7 @@ class _Callbacks:
                 self.nlp.set_obj_factor(obj_factor)
                 self._obj_factor = obj_factor
             return self.nlp.evaluate_hessian_lag(out=self._hess).data[self._lower]
-        except PyNumeroEvaluationError as exc:
-            raise CyIpoptEvaluationError(str(exc)) from exc
-        finally:
-            self.eval_s += time.perf_counter() - t
+        return self._eval(x, evaluate)
 
     def intermediate(self, alg_mod, iter_count, *args):
         self.iterations = iter_count
@@ -220,9 +195,10 @@ class KeptNLP:
         problem = cyipopt.Problem(n=len(x0), m=len(self._gl), problem_obj=cb, lb=lb, ub=ub,
                                   cl=self._gl, cu=self._gu)
         options = dict(self.options)
-        lagrange, zl, zu = [], [], []  # cyipopt's "none given"
+        # lists: cyipopt < 1.7 compares the multipliers with [] ("none given")
+        lagrange, zl, zu = [], [], []
         if self._duals is not None:
-            lagrange, zl, zu = self._duals
+            lagrange, zl, zu = (d.tolist() for d in self._duals)
             options.setdefault("warm_start_init_point", "yes")
             options.setdefault("warm_start_bound_push", 1e-6)
             options.setdefault("warm_start_mult_bound_push", 1e-6)

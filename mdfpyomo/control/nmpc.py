@@ -28,11 +28,15 @@ Problem (17), with sample points t_j = t0 + 5 j, moves k = 0..H_c-1::
   the plant, linked to the decisions by ``applied_eqn``; a compensation
   method replaces :meth:`NMPC._applied` (windup: chi of (19)-(21)) or adds a
   cost (deadband penalty (22)-(24)) through :meth:`NMPC._extra_costs`.
+  Once the problem is built, the applied expression is substituted for the
+  flap Vars everywhere and ``applied_eqn`` is deactivated
+  (:func:`mdfpyomo.model.elimination.substitute`): the same problem with
+  240 variables and equations fewer; those Vars keep stale values.
 - Measured disturbances and the estimates (X0, gamma1, K_f, K_T) are held
   at their current values over the horizon and in the steady state.
 
-Speed: the model is compiled once into a :class:`KeptNLP`; every number
-that changes is a Var held by equal bounds.  The start point of each solve
+Speed (docs/speed.md): the model is compiled once into a :class:`KeptNLP`;
+every number that changes is a Var held by equal bounds.  The start point of each solve
 is the previous optimum shifted by one sample with the warm start (26) on
 the first move, plus the previous multipliers.
 """

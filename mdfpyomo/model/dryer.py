@@ -54,8 +54,9 @@ Cyclone and delay
 
 Why Expressions: every quantity with an explicit solution is substituted
 rather than solved for, so that the NLP holds only the tube's implicit
-variables (E, X, W_out, T_out, T_wb) and the states (docs/speed.md: the
-NMPC's NLP shrinks from 2 340 to about 1 300 free variables).  Read them
+variables (E, X, W_out, T_out, T_wb) and the states (docs/speed.md: with
+the derivatives substituted by ``discretize`` and the NMPC's flap
+positions by the NMPC, its NLP shrinks from 2 340 to 1 006 free variables).  Read them
 with ``pyo.value(b.T_in[t])``; :func:`steady_values` includes them.
 """
 
