@@ -32,11 +32,15 @@ Problem (17), with sample points t_j = t0 + 5 j, moves k = 0..H_c-1::
   the plant, linked to the decisions by ``applied_eqn``; a compensation
   method replaces :meth:`NMPC._applied` (windup: chi of (19)-(21)) or adds a
   cost (deadband penalty (22)-(24)) through :meth:`NMPC._extra_costs`.
+  Once the problem is built, the applied expression is substituted for the
+  flap Vars everywhere and ``applied_eqn`` is deactivated
+  (:func:`mdfpyomo.model.elimination.substitute`): the same problem with
+  240 variables and equations fewer; those Vars keep stale values.
 - Measured disturbances and the estimates (X0, gamma1, K_f, K_T) are held
   at their current values over the horizon and in the steady state.
 
-Speed: the model is compiled once into a :class:`KeptNLP`; every number
-that changes is a Var held by equal bounds.  The start point of each solve
+Speed (docs/speed.md): the model is compiled once into a :class:`KeptNLP`;
+every number that changes is a Var held by equal bounds.  The start point of each solve
 is the previous optimum shifted by one sample with the warm start (26) on
 the first move, plus the previous multipliers.
 """
@@ -52,6 +56,7 @@ from pyomo.environ import units as u
 from mdfpyomo.control.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
 from mdfpyomo.model.discretization import discretize, make_horizon, sample_index, sample_points
 from mdfpyomo.model.dryer import DISTURBANCES, DryerConfig, build_dryer
+from mdfpyomo.model.elimination import substitute
 from mdfpyomo.model.initialization import apply_values
 from mdfpyomo.model.steady_state import build_steady_state, solve_steady_state, steady_values
 from mdfpyomo.parameters import Parameters, with_overrides
@@ -170,8 +175,8 @@ class NMPC:
             getattr(ss, i)[0].unfix()
             getattr(ss, i)[0].setlb(cfg.u_min)
             getattr(ss, i)[0].setub(cfg.u_max)
-        ss.T_in[0].setlb(cfg.T_in_min)
-        ss.T_in[0].setub(cfg.T_in_max)
+        m.T_ins_eqn = pyo.Constraint(expr=pyo.inequality(
+            cfg.T_in_min * u.delta_degC, ss.T_in[0], cfg.T_in_max * u.delta_degC))
         # the steady state shares the estimated parameters with the horizon
         for name in ("K_f", "K_T", "gamma1"):
             getattr(ss, name).unfix()
@@ -225,6 +230,10 @@ class NMPC:
         extra = self._extra_costs(m)
         m.obj = pyo.Objective(expr=m.cost_track + m.cost_du + m.cost_offset + m.cost_reg
                               + m.cost_soft + extra)
+        # the positions are explicit in the decisions: substitute them (the
+        # Pyomo Vars a_c[t], a_f[t], t > t0, keep stale values)
+        substitute(m, [(getattr(d, i)[t], m.applied_eqn[i, t].expr.args[1], m.applied_eqn[i, t])
+                       for i in FLAPS for t in later])
         return m
 
     def _applied(self, m, i, k):
@@ -331,7 +340,7 @@ class NMPC:
             self._last_plan = plan
             return NMPCResult(u={i: float(plan[0, j]) for j, i in enumerate(FLAPS)},
                               u_s={i: float(getattr(m.ss, i)[0].value) for i in FLAPS},
-                              X_fs=float(m.ss.X_f[0].value), T_ins=float(m.ss.T_in[0].value),
+                              X_fs=float(m.ss.X_f[0].value), T_ins=float(pyo.value(m.ss.T_in[0])),
                               plan=plan, stats=stats, success=True)
         # failure: the next move of the previous plan (or hold the last command)
         if self._last_plan is not None and len(self._last_plan) > 1:
@@ -367,5 +376,5 @@ def apply_values_ss(b, values: dict) -> None:
     """Set the free variables of a steady-state block from a values dict."""
     for name, v in values.items():
         var = getattr(b, name, None)
-        if var is not None and not var[0].fixed:
+        if var is not None and var.ctype is pyo.Var and not var[0].fixed:
             var[0].set_value(v)
