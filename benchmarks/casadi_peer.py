@@ -272,6 +272,7 @@ class CasadiNMPC:
                 for n in sample_n)
         J += sum(cfg.w_u * e ** 2 for e in du)
         J += cfg.w_sp * (s_pos + s_neg)
+        J += cfg.w_Tref * (T_in_s - cfg.T_in_ref) ** 2
         J += cfg.w_sum * (u_s[0] + u_s[1] - cfg.sum_ref) ** 2
         J += cfg.w_soft * sum(s_lo[n] + s_hi[n] for n in sample_n[1:])
 

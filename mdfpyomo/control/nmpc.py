@@ -18,7 +18,7 @@ Problem (17), with sample points t_j = t0 + 5 j, moves k = 0..H_c-1::
 - The T_in limits are an exact L1 penalty (``w_soft`` large): the same
   optimum when they can be met, a solution instead of a failure when a
   disturbance makes them unreachable for a sample or two.
-- ``w_Tref`` and ``w_sum`` are the regulariser of DESIGN.md section 4.
+- ``w_Tref`` and ``w_sum`` are the regulariser of docs/design.md section 1.
   Two flaps and one set point leave a curve of resting points u_s with
   X_fs = X_fR; the regulariser picks one, nearest (in its weights) to the
   nominal point's T_in and flap sum.  At the low openings of the nominal
