@@ -1,32 +1,63 @@
-"""The ``mdfpyomo`` command.
+"""The ``mdfpyomo`` command: its parser, its sub-commands and its errors.
 
-Sub-commands
-------------
-``simulate``  open-loop simulation of the grey-box model (``--plant model``)
-              or of the independent PDE plant (``--plant pde``); writes a
-              plant-log CSV.
-``fit``       least-squares fit of model parameters to a plant log.
-``loop``      MHE + NMPC in closed loop against the plant; writes
-              timeseries.csv, metrics.json and figure.png.
+Sub-commands: ``simulate`` (a plant log from the grey-box model or the PDE
+plant), ``fit`` (least-squares fit of the model to a log,
+:mod:`mdfpyomo.estimation.cli`), ``loop`` (MHE + NMPC in closed loop) and
+``doctor`` (checks the installation, :mod:`mdfpyomo.doctor`). Studies live
+in ``studies/`` (``python studies/NAME/run.py``); the library never imports
+them.
 
-Studies live in ``studies/`` (``python studies/NAME/run.py``); the library
-never imports them.
-
-A user error (bad option value, unknown parameter, bad CSV) prints one line
-``mdfpyomo: error: ...`` and exits with code 2, without a traceback.
+Options shared by the commands mean the same everywhere
+(:mod:`mdfpyomo.options`); every path is checked when the command line is
+read (:mod:`mdfpyomo.paths`). A user error (bad option value, bad path,
+unknown parameter, bad CSV) prints one line ``mdfpyomo: error: ...`` and
+exits with code 2, without a traceback; a file that cannot be written
+during the run, or a missing solver, is one line with exit code 1.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import sys
+from importlib import metadata
 
-from mdfpyomo.logs import LogError
+from mdfpyomo.options import add_out, add_quiet, add_seed, number
 from mdfpyomo.parameters import ParameterError
+from mdfpyomo.paths import PathError, check_distinct, input_file
+
+DESCRIPTION = ("Stiction-aware nonlinear MPC of an MDF fibre dryer (Pyomo.DAE): simulate the "
+               "dryer, fit its grey-box model to plant logs, and run MHE + NMPC in closed loop "
+               "against an independent plant.")
+
+EPILOG = ("Run `mdfpyomo COMMAND --help` for the options of a command (table in "
+          "docs/user-guide.md). A user error is one line `mdfpyomo: error: ...` with exit "
+          "code 2.")
+
+#: Files ``loop`` writes into its --out folder.
+LOOP_FILES = ("timeseries.csv", "metrics.json", "figure.png")
 
 
 class UsageError(ValueError):
     """A user error with a one-line message."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line ``mdfpyomo: error: ...``."""
+
+    def error(self, message):
+        command = self.prog.removeprefix("mdfpyomo").strip()
+        where = f"{command}: " if command else ""
+        self.exit(2, f"mdfpyomo: error: {where}{message} (see `{self.prog} --help`)\n")
+
+
+def package_version() -> str:
+    """The installed version of the mdfpyomo package."""
+    try:
+        return metadata.version("mdfpyomo")
+    except metadata.PackageNotFoundError:
+        return "unknown (not installed; run `bash scripts/setup.sh`)"
 
 
 def _add_simulate(sub) -> None:
@@ -34,29 +65,32 @@ def _add_simulate(sub) -> None:
     p.add_argument("--plant", choices=("model", "pde"), default="model",
                    help="the grey-box model or the independent PDE plant")
     src = p.add_mutually_exclusive_group()
-    src.add_argument("--inputs", metavar="FILE.csv",
+    src.add_argument("--inputs", metavar="FILE.csv", type=input_file("inputs table"),
                      help="inputs table: time_s, a_c_cmd, a_f_cmd[, q_f, T_amb, W_amb, T_hot, X0]")
     src.add_argument("--excitation", choices=("steps", "prbs", "none"), default="steps",
                      help="generated flap excitation (default: steps)")
-    p.add_argument("--duration", type=float, default=3600.0, metavar="SECONDS",
+    p.add_argument("--duration", type=number, default=3600.0, metavar="SECONDS",
                    help="length of a generated excitation, s (default 3600)")
-    p.add_argument("--seed", type=int, default=0, help="seed of excitation and noise")
+    add_seed(p, "the excitation, the fine moves, the noise and the PDE plant's scenario")
     p.add_argument("--disturbance-steps", action="store_true",
                    help="also step q_f, T_hot and X0 at random in a generated excitation")
-    p.add_argument("--fine-moves", type=float, default=0.0, metavar="PERCENT",
+    p.add_argument("--fine-moves", type=number, default=0.0, metavar="PERCENT",
                    help="add seeded flap moves of up to PERCENT (to show stiction; pde only)")
     p.add_argument("--noise", action="store_true", help="add seeded measurement noise")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a parameter (repeatable): a model parameter with --plant "
                         "model, a plant parameter with --plant pde, the operating point with both")
-    p.add_argument("--params", metavar="FILE.toml", help="model parameter file (default: nominal)")
+    p.add_argument("--params", metavar="FILE.toml", type=input_file("parameter file"),
+                   help="model parameter file (default: nominal)")
     p.add_argument("--plant-params", metavar="FILE.toml",
+                   type=input_file("plant parameter file"),
                    help="plant parameter file (default: data/parameters/plant.toml)")
     p.add_argument("--actuator", choices=("perfect", "sticky", "kano"), default=None,
                    help="flap actuator of the PDE plant (default sticky)")
     p.add_argument("--scenario", choices=("steps", "noise"), default=None,
                    help="disturbance scenario of the PDE plant")
-    p.add_argument("--out", required=True, metavar="LOG.csv", help="output plant log")
+    add_out(p, "LOG.csv", "plant log")
+    add_quiet(p)
     p.set_defaults(func=_run_simulate)
 
 
@@ -81,6 +115,9 @@ def _run_simulate(args) -> int:
     from mdfpyomo.logs import write_log
     from mdfpyomo.parameters import OperatingPoint, load_parameters, with_overrides
 
+    check_distinct({"--out": args.out},
+                   {"--inputs": args.inputs, "--params": args.params,
+                    "--plant-params": args.plant_params})
     known, other = _split_overrides(args.set)
     if args.duration <= 0:
         raise UsageError(f"--duration must be positive, got {args.duration:g}")
@@ -122,10 +159,8 @@ def _run_simulate(args) -> int:
 
 
 def _add_fit(sub) -> None:
-    try:
-        from mdfpyomo.estimation.cli import add_parser
-    except ImportError:
-        return
+    from mdfpyomo.estimation.cli import add_parser
+
     add_parser(sub)
 
 
@@ -134,12 +169,13 @@ def _add_loop(sub) -> None:
     p.add_argument("--method", choices=("perfect", "nocomp"), default="perfect",
                    help="perfect flaps, or sticky flaps without compensation")
     p.add_argument("--scenario", choices=("steps", "noise"), default="steps")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
+    p.add_argument("--duration", type=number, default=None, metavar="S",
                    help="simulated time, s (default: the scenario's 1800 s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the noise scenario")
-    p.add_argument("--params", metavar="FIT.toml", help="controller model parameters")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_seed(p, "the noise scenario and the sensor noise")
+    p.add_argument("--params", metavar="FIT.toml", type=input_file("parameter file"),
+                   help="controller model parameters")
+    add_out(p, "DIR", "run folder", folder=True, files=LOOP_FILES)
+    add_quiet(p)
     p.set_defaults(func=_run_loop)
 
 
@@ -163,13 +199,23 @@ def _run_loop(args) -> int:
     return 0
 
 
+def _add_doctor(sub) -> None:
+    from mdfpyomo.doctor import add_parser
+
+    add_parser(sub)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``mdfpyomo`` command."""
-    parser = argparse.ArgumentParser(prog="mdfpyomo", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="mdfpyomo", description=DESCRIPTION, epilog=EPILOG)
+    parser.add_argument("--version", action="version",
+                        version=f"mdfpyomo {package_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, title="commands",
+                                metavar="COMMAND")
     _add_simulate(sub)
     _add_fit(sub)
     _add_loop(sub)
+    _add_doctor(sub)
     return parser
 
 
@@ -177,11 +223,25 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    # imported after parsing: a bad command line does not wait for pandas and Pyomo
+    from mdfpyomo.logs import LogError
+    from mdfpyomo.solver import SolverUnavailable
+
+    quiet = getattr(args, "quiet", False)
     try:
-        return args.func(args)
-    except (UsageError, ParameterError, LogError) as exc:
+        with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
+            return args.func(args)
+    except (UsageError, ParameterError, LogError, PathError) as exc:
         print(f"mdfpyomo: error: {exc}", file=sys.stderr)
         return 2
+    except SolverUnavailable as exc:
+        print(f"mdfpyomo: error: {exc} (`mdfpyomo doctor` checks the set-up)", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        # a file that stopped being writable during the run (disk full, removed folder)
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"mdfpyomo: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -60,3 +60,38 @@ def test_bad_inputs_file_is_one_line(tmp_path):
     assert r.returncode == 2
     assert "row 3" in r.stderr and "a_c_cmd" in r.stderr and str(f) in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_version_is_the_package_version():
+    from importlib import metadata
+
+    r = _run("--version")
+    assert r.returncode == 0
+    assert r.stdout.strip() == f"mdfpyomo {metadata.version('mdfpyomo')}"
+
+
+def test_top_level_help_says_what_it_does_and_lists_each_command():
+    r = _run("--help")
+    assert r.returncode == 0
+    assert "MPC of an MDF fibre dryer" in r.stdout and "``" not in r.stdout
+    listed = r.stdout.split("commands:")[1]
+    for command in ("simulate", "fit", "loop", "doctor"):
+        assert f"\n    {command}  " in listed, command
+
+
+def test_fit_help_names_the_default_and_estimable_parameters():
+    from mdfpyomo.estimation.cli import PARAMS_HELP
+    from mdfpyomo.estimation.fit import DEFAULT_PARAMS, ESTIMABLE
+
+    assert f"default: {' '.join(DEFAULT_PARAMS)};" in PARAMS_HELP
+    assert f"estimable: {', '.join(ESTIMABLE)})" in PARAMS_HELP
+
+
+def test_quiet_prints_nothing_and_out_creates_missing_folders(tmp_path):
+    out = tmp_path / "a" / "b" / "log.csv"
+    r = _run("simulate", "--duration", "60", "--quiet", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == "" and r.stderr == ""
+    assert len(pd.read_csv(out)) == 12
+    r = _run("simulate", "--duration", "60", "--out", str(out))
+    assert r.stdout.startswith(f"wrote {out}: 12 samples")

@@ -6,56 +6,69 @@
                  [--fix NAME=VALUE ...] [--fill-gaps SECONDS] [--x0 constant|nominal]
                  [--x0-segment SECONDS]
                  [--sigma OUTPUT=STD ...] [--base-params FILE.toml]
-                 --out FIT.json [--plot FIT.png] [--out-params FILE.toml]
+                 --out FIT.json [--plot FIT.png] [--out-params FILE.toml] [--quiet]
 
 A bad log or option is a one-line ``mdfpyomo: error: ...`` with exit code 2
 (``LogError`` / ``ParameterError``, turned into that by ``mdfpyomo.cli``);
-a fit that Ipopt cannot solve is a one-line error with exit code 1.
+a fit that Ipopt cannot solve is a one-line error with exit code 1. Every
+path is checked when the command line is read (:mod:`mdfpyomo.paths`); the
+fit draws nothing at random, so it has no ``--seed``.
 """
 
 from __future__ import annotations
 
+import math
 import sys
+from pathlib import Path
 
+from mdfpyomo.options import add_out, add_quiet, number
 from mdfpyomo.parameters import ParameterError
+from mdfpyomo.paths import check_distinct, input_file, output_file
+
+
+#: The ``--params`` help. It names ``fit.DEFAULT_PARAMS`` and ``fit.ESTIMABLE``
+#: as text because importing them loads the model (seconds) for every command
+#: line, even a bad one; tests/test_cli.py checks that the two agree.
+PARAMS_HELP = ("parameters to estimate (default: K_f K_T gamma1; "
+               "estimable: K_f, K_T, gamma1, tau, U, X0, f_s)")
 
 
 def add_parser(subparsers) -> None:
     """Add the ``fit`` sub-command to the ``mdfpyomo`` parser."""
-    from mdfpyomo.estimation.fit import DEFAULT_PARAMS, ESTIMABLE
-
     p = subparsers.add_parser(
         "fit", help="fit model parameters to a plant log (least squares, confidence intervals)",
         description="Least-squares fit of the grey-box model to a plant log: the logged flap "
                     "positions and disturbances drive the model, X_f, T_in, T_out and F_in are "
                     "fitted with weights 1/sigma^2.")
-    p.add_argument("log", metavar="LOG.csv", help="plant log (docs/logs.md schema)")
-    p.add_argument("--params", nargs="+", default=list(DEFAULT_PARAMS), metavar="NAME",
-                   help=f"parameters to estimate (default: {' '.join(DEFAULT_PARAMS)}; "
-                        f"estimable: {', '.join(ESTIMABLE)})")
-    p.add_argument("--holdout", type=float, default=0.0, metavar="FRACTION",
+    p.add_argument("log", metavar="LOG.csv", type=input_file("log file"),
+                   help="plant log (docs/logs.md schema)")
+    p.add_argument("--params", nargs="+", default=None, metavar="NAME", help=PARAMS_HELP)
+    p.add_argument("--holdout", type=number, default=0.0, metavar="FRACTION",
                    help="keep the last FRACTION of the log out of the fit and predict it")
     p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
                    help="hold a parameter at VALUE (repeatable), e.g. --fix X0=48")
-    p.add_argument("--fill-gaps", type=float, default=None, metavar="SECONDS",
+    p.add_argument("--fill-gaps", type=number, default=None, metavar="SECONDS",
                    help="bridge gaps of at most SECONDS in the log (default: a gap is an error)")
     p.add_argument("--x0", choices=("constant", "nominal"), default="constant",
                    help="the unmeasured inlet moisture X0: estimate one constant (default) or "
                         "hold it at the operating point's value (or --fix X0=VALUE)")
-    p.add_argument("--x0-segment", type=float, default=None, metavar="SECONDS",
+    p.add_argument("--x0-segment", type=number, default=None, metavar="SECONDS",
                    help="estimate X0 piecewise constant over segments of SECONDS "
                         "(slowly varying; default: one constant)")
     p.add_argument("--sigma", action="append", default=[], metavar="OUTPUT=STD",
                    help="noise standard deviation of an output, log units (repeatable; "
                         "defaults: T_in 0.5, T_out 0.3, F_in 0.3, X_f 0.05)")
     p.add_argument("--base-params", metavar="FILE.toml", default=None,
+                   type=input_file("parameter file"),
                    help="parameter file with the model constants and initial guesses "
                         "(default: nominal)")
-    p.add_argument("--out", required=True, metavar="FIT.json", help="fit report (JSON)")
-    p.add_argument("--plot", metavar="FIT.png", default=None,
+    add_out(p, "FIT.json", "fit report")
+    p.add_argument("--plot", metavar="FIT.png", default=None, type=output_file("figure"),
                    help="figure of measured vs predicted outputs")
     p.add_argument("--out-params", metavar="FILE.toml", default=None,
+                   type=output_file("parameter file"),
                    help="write the fitted parameters as a TOML the model loads")
+    add_quiet(p)
     p.set_defaults(func=run)
 
 
@@ -73,8 +86,9 @@ def _parse_sigma(items: list[str]) -> dict[str, float]:
             v = float(value)
         except ValueError:
             raise ParameterError(f"--sigma {text!r}: {value!r} is not a number") from None
-        if not v > 0:
-            raise ParameterError(f"--sigma {text!r}: the standard deviation must be positive")
+        if not 0 < v < math.inf:
+            raise ParameterError(f"--sigma {text!r}: the standard deviation must be a positive "
+                                 "finite number")
         sigma[name] = v
     return sigma
 
@@ -82,12 +96,14 @@ def _parse_sigma(items: list[str]) -> dict[str, float]:
 def run(args) -> int:
     """Run ``mdfpyomo fit``; returns the exit code."""
     from mdfpyomo.estimation import report
-    from mdfpyomo.estimation.fit import FitConfig, FitError, fit_log
+    from mdfpyomo.estimation.fit import DEFAULT_PARAMS, FitConfig, FitError, fit_log
     from mdfpyomo.logs import read_log
     from mdfpyomo.parameters import load_parameters, parse_assignment
 
+    check_distinct({"--out": args.out, "--plot": args.plot, "--out-params": args.out_params},
+                   {"LOG.csv": args.log, "--base-params": args.base_params})
     fixed = dict(parse_assignment(text) for text in args.fix)
-    cfg = FitConfig(params=tuple(args.params), holdout=args.holdout,
+    cfg = FitConfig(params=tuple(args.params or DEFAULT_PARAMS), holdout=args.holdout,
                     sigma=tuple(_parse_sigma(args.sigma).items()),
                     x0=args.x0, x0_segment=args.x0_segment)
     if args.x0_segment is not None and args.x0 == "nominal":
@@ -109,6 +125,7 @@ def run(args) -> int:
         report.plot(result, args.plot, title=str(args.log))
         print(f"wrote {args.plot}")
     if args.out_params:
+        Path(args.out_params).parent.mkdir(parents=True, exist_ok=True)
         report.write_params_toml(result, args.out_params, source=str(args.log))
         print(f"wrote {args.out_params}")
     return 0

@@ -1,0 +1,332 @@
+"""``mdfpyomo doctor``: checks the installation part by part and names the fix of each failure.
+
+Core parts (the exit code is 1 when one of them fails):
+
+- Python (the package's ``Requires-Python``) and the installed version of
+  every dependency against its requirement;
+- cyipopt importable (PyPI ``cyipopt-wheels``);
+- PyNumero's ASL library, ``AmplInterface.available()``:
+  ``SolverFactory('cyipopt').available()`` says True without it
+  (DESIGN.md section 6);
+- a tiny real solve through :func:`mdfpyomo.solver.solve`: the point of the
+  unit disc nearest to (1, 2), min (x - 1)^2 + (y - 2)^2 s.t.
+  x^2 + y^2 <= 1, whose optimum is (1, 2)/sqrt(5).
+
+Optional parts (reported; they never change the exit code):
+
+- the MIP solvers of the solver swap, each with a tiny real MILP of known
+  optimum, max 5x + 4y s.t. 6x + 4y <= 24, x + 2y <= 6, x, y integer >= 0,
+  optimum 20 at (4, 0): SCIP (pyscipopt, ``scip_direct``), HiGHS (highspy,
+  ``appsi_highs``) and Gurobi (gurobipy, ``gurobi_direct``, with the size
+  limit of its licence measured by a 2001-variable LP and a 201-variable QP);
+- the dask scheduler, when one is configured (``--scheduler ADDRESS`` or
+  the environment variable ``DASK_SCHEDULER_ADDRESS``).
+
+Working checks are printed to stdout; failed ones, each with its fix, to
+stderr (so ``--quiet`` shows only the failures).
+"""
+
+from __future__ import annotations
+
+import glob
+import importlib
+import math
+import os
+import shlex
+import sys
+import time
+from dataclasses import dataclass
+from importlib import metadata, util
+from pathlib import Path
+
+#: Seconds any tiny solve may take before it counts as failed.
+TIME_LIMIT = 30.0
+
+#: (label, module, PyPI name, Pyomo solver name, options) of the optional MIP solvers.
+#: SCIP's log must stay off: with it on, a captured output pipe can fill and
+#: deadlock the process (DESIGN.md section 6).
+MIP_SOLVERS = (
+    ("SCIP", "pyscipopt", "pyscipopt", "scip_direct",
+     {"display/verblevel": 0, "limits/time": TIME_LIMIT}),
+    ("HiGHS", "highspy", "highspy", "appsi_highs", {"time_limit": TIME_LIMIT}),
+    ("Gurobi", "gurobipy", "gurobipy", "gurobi_direct",
+     {"TimeLimit": TIME_LIMIT, "OutputFlag": 0}),
+)
+
+#: Debian packages PyNumero's ASL build needs (as in scripts/setup.sh).
+ASL_DEBIAN_PACKAGES = "libamplsolver-dev cmake g++"
+
+
+@dataclass(frozen=True)
+class Check:
+    """The outcome of one check.
+
+    ``ok`` is True (works), False (broken) or None (optional and not
+    installed or not configured); ``fix`` is the command that repairs it.
+    """
+
+    name: str
+    ok: bool | None
+    detail: str
+    fix: str = ""
+    core: bool = True
+
+
+def _pip(requirement: str) -> str:
+    return f"{shlex.quote(sys.executable)} -m pip install {shlex.quote(requirement)}"
+
+
+def _setup_command() -> str:
+    script = Path(__file__).resolve().parents[1] / "scripts" / "setup.sh"
+    return f"bash {script}" if script.exists() else "bash scripts/setup.sh (in the repository)"
+
+
+def check_python() -> Check:
+    """Python against the package's ``Requires-Python``."""
+    from packaging.specifiers import SpecifierSet
+
+    version = ".".join(map(str, sys.version_info[:3]))
+    try:
+        wanted = metadata.metadata("mdfpyomo")["Requires-Python"] or ""
+    except metadata.PackageNotFoundError:
+        wanted = ""
+    ok = version in SpecifierSet(wanted) if wanted else True
+    return Check("Python", ok, f"{version} ({sys.executable}), needs {wanted or 'any'}",
+                 f"install Python {wanted} and run PYTHON=python3 {_setup_command()}")
+
+
+def check_packages() -> Check:
+    """Installed version of mdfpyomo and of each dependency against its requirement."""
+    from packaging.requirements import Requirement
+
+    try:
+        own = metadata.version("mdfpyomo")
+        requires = metadata.requires("mdfpyomo") or []
+    except metadata.PackageNotFoundError:
+        return Check("packages", False, "mdfpyomo is not installed", _setup_command())
+    found, bad = [f"mdfpyomo {own}"], []
+    for text in requires:
+        req = Requirement(text)
+        if req.marker is not None and not req.marker.evaluate({"extra": ""}):
+            continue  # an extra ([test], [mip]) is not part of the core
+        try:
+            have = metadata.version(req.name)
+        except metadata.PackageNotFoundError:
+            bad.append((f"{req.name} missing", str(req)))
+            continue
+        found.append(f"{req.name} {have}")
+        if not req.specifier.contains(have, prereleases=True):
+            bad.append((f"{req.name} {have} does not satisfy {req}", str(req)))
+    if bad:
+        return Check("packages", False, "; ".join(b[0] for b in bad),
+                     " && ".join(_pip(b[1]) for b in bad))
+    return Check("packages", True, ", ".join(found))
+
+
+def check_cyipopt() -> Check:
+    """cyipopt importable, with the Ipopt it bundles."""
+    try:
+        cyipopt = importlib.import_module("cyipopt")
+    except Exception as exc:  # an ImportError, or a broken shared library
+        return Check("cyipopt", False, f"cannot import cyipopt ({exc})",
+                     _pip("cyipopt-wheels") + "  (`pip install cyipopt` needs a system Ipopt)")
+    ipopt = ".".join(map(str, getattr(cyipopt, "IPOPT_VERSION", ()))) or "?"
+    return Check("cyipopt", True, f"cyipopt {cyipopt.__version__}, Ipopt {ipopt}")
+
+
+def check_asl() -> Check:
+    """PyNumero's ASL library, which Pyomo's cyipopt interface needs."""
+    from pyomo.common.envvar import PYOMO_CONFIG_DIR
+    from pyomo.contrib.pynumero.asl import AmplInterface
+
+    if AmplInterface.available():
+        return Check("PyNumero ASL library", True, str(AmplInterface.libname))
+    asl = sorted(glob.glob("/usr/lib/*/libamplsolver.so"))
+    if not asl:
+        fix = (f"sudo apt-get install -y {ASL_DEBIAN_PACKAGES} && {_setup_command()}")
+    else:
+        build = ('from pyomo.contrib.pynumero.build import build_pynumero; build_pynumero(['
+                 '"-DASL_INCLUDE_DIR=/usr/include/ampl-netlib-solvers", '
+                 f'"-DASL_LIBRARY={asl[0]}", "-DBUILD_AMPLASL_IF_NEEDED=OFF"])')
+        fix = f"{_setup_command()}  (or: {shlex.quote(sys.executable)} -c {shlex.quote(build)})"
+    return Check("PyNumero ASL library", False,
+                 f"libpynumero_ASL not found (Pyomo looks in {PYOMO_CONFIG_DIR}/lib); "
+                 "SolverFactory('cyipopt') cannot solve without it", fix)
+
+
+def check_ipopt_solve(ready: bool) -> Check:
+    """A tiny real solve with cyipopt; ``ready``: cyipopt and the ASL library work."""
+    name = "cyipopt solve"
+    if not ready:
+        return Check(name, False, "not run: needs cyipopt and the ASL library",
+                     "the fixes above")
+    import pyomo.environ as pyo
+
+    from mdfpyomo.solver import solve
+
+    m = pyo.ConcreteModel()
+    m.x = pyo.Var(initialize=0.0)
+    m.y = pyo.Var(initialize=0.0)
+    m.disc_eqn = pyo.Constraint(expr=m.x ** 2 + m.y ** 2 <= 1.0)
+    m.obj = pyo.Objective(expr=(m.x - 1.0) ** 2 + (m.y - 2.0) ** 2)
+    t0 = time.perf_counter()
+    try:
+        solve(m, options={"max_cpu_time": TIME_LIMIT})
+    except Exception as exc:
+        return Check(name, False, f"the tiny NLP failed: {exc}", _setup_command())
+    dt = time.perf_counter() - t0
+    x, y = pyo.value(m.x), pyo.value(m.y)
+    # Ipopt's tol 1e-8 on a well-conditioned 2-variable problem: far inside 1e-5
+    if math.hypot(x - 1 / math.sqrt(5), y - 2 / math.sqrt(5)) > 1e-5:
+        return Check(name, False, f"wrong optimum ({x:.6g}, {y:.6g}), expected (0.447214, "
+                                  "0.894427)", _pip("cyipopt-wheels") + " --force-reinstall")
+    return Check(name, True, f"tiny NLP optimum ({x:.6f}, {y:.6f}) as expected, {dt:.2f} s")
+
+
+def _tiny_milp():
+    import pyomo.environ as pyo
+
+    m = pyo.ConcreteModel()
+    m.x = pyo.Var(domain=pyo.NonNegativeIntegers, bounds=(0, 10))
+    m.y = pyo.Var(domain=pyo.NonNegativeIntegers, bounds=(0, 10))
+    m.wood_eqn = pyo.Constraint(expr=6 * m.x + 4 * m.y <= 24)
+    m.time_eqn = pyo.Constraint(expr=m.x + 2 * m.y <= 6)
+    m.obj = pyo.Objective(expr=5 * m.x + 4 * m.y, sense=pyo.maximize)
+    return m
+
+
+def _gurobi_licence() -> str:
+    """The size limit of the Gurobi licence, measured with two models just over it."""
+    import gurobipy as gp
+
+    refused = []
+    env = gp.Env(empty=True)
+    env.setParam("OutputFlag", 0)
+    env.start()
+    try:
+        for kind, n in (("LP", 2001), ("QP", 201)):
+            with gp.Model(env=env) as g:
+                x = g.addVars(n, ub=1.0)
+                obj = gp.quicksum(x.values())
+                g.setObjective(obj * obj if kind == "QP" else obj)
+                try:
+                    g.optimize()
+                except gp.GurobiError as exc:
+                    if exc.errno != gp.GRB.Error.SIZE_LIMIT_EXCEEDED:
+                        raise
+                    refused.append(f"{kind} of {n} variables")
+    finally:
+        env.dispose()
+    if refused:
+        return ("size-limited licence (refuses an " + " and a ".join(refused) + "): "
+                "LP/MILP up to 2000 variables and constraints, 200 variables once "
+                "quadratic or nonlinear")
+    return "licence without the size limit (a 2001-variable LP and a 201-variable QP solve)"
+
+
+def check_mip(label: str, module: str, package: str, solver: str, options: dict) -> Check:
+    """One optional MIP solver: installed, and a tiny real MILP solved to its optimum 20."""
+    name = f"{label} (optional)"
+    if util.find_spec(module) is None:
+        return Check(name, None, f"{package} is not installed (a MIP solver for the solver "
+                                 "swap)", _pip(package), core=False)
+    import pyomo.environ as pyo
+
+    version = metadata.version(package)
+    m = _tiny_milp()
+    t0 = time.perf_counter()
+    try:
+        pyo.SolverFactory(solver).solve(m, options=dict(options))
+        obj = pyo.value(m.obj)
+        licence = f"; {_gurobi_licence()}" if label == "Gurobi" else ""
+    except Exception as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        return Check(name, False, f"{package} {version}: the tiny MILP failed ({first})",
+                     _pip(package) + " --force-reinstall", core=False)
+    dt = time.perf_counter() - t0
+    if abs(obj - 20.0) > 1e-6:
+        return Check(name, False, f"{package} {version} via {solver}: wrong optimum {obj:g}, "
+                                  "expected 20", _pip(package) + " --force-reinstall",
+                     core=False)
+    return Check(name, True, f"{package} {version} via {solver}: tiny MILP optimum 20 as "
+                             f"expected, {dt:.2f} s{licence}", core=False)
+
+
+def check_scheduler(address: str | None) -> Check:
+    """The dask scheduler at ``address`` runs a task (when one is configured)."""
+    name = "dask scheduler (optional)"
+    if not address:
+        return Check(name, None, "none configured (--scheduler ADDRESS or "
+                                 "DASK_SCHEDULER_ADDRESS)", core=False)
+    if util.find_spec("distributed") is None:
+        return Check(name, False, f"{address} is configured but dask.distributed is not "
+                                  "installed", _pip("dask[distributed]"), core=False)
+    from distributed import Client
+
+    start = (f"dask scheduler --port {address.rsplit(':', 1)[-1]} & dask worker {address}"
+             if ":" in address else f"dask scheduler & dask worker {address}")
+    try:
+        with Client(address, timeout=10) as client:
+            workers = len(client.scheduler_info().get("workers", {}))
+            if workers == 0:
+                return Check(name, False, f"{address}: the scheduler has no workers",
+                             f"dask worker {address}", core=False)
+            answer = client.submit(sum, [1, 2]).result(timeout=TIME_LIMIT)
+    except Exception as exc:
+        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        return Check(name, False, f"cannot use the scheduler at {address} ({first})", start,
+                     core=False)
+    if answer != 3:
+        return Check(name, False, f"{address}: a test task returned {answer!r}, not 3", start,
+                     core=False)
+    return Check(name, True, f"{address}: {workers} workers, a test task ran", core=False)
+
+
+def run_checks(scheduler: str | None = None) -> list[Check]:
+    """Run every check, core parts first; see the module docstring."""
+    checks = [check_python(), check_packages(), check_cyipopt(), check_asl()]
+    checks.append(check_ipopt_solve(checks[2].ok and checks[3].ok))
+    checks += [check_mip(*spec) for spec in MIP_SOLVERS]
+    checks.append(check_scheduler(scheduler))
+    return checks
+
+
+def report(checks: list[Check]) -> int:
+    """Print the checks; return 0 when every core check works, else 1."""
+    for c in checks:
+        mark = {True: "ok  ", False: "FAIL", None: "--  "}[c.ok]
+        stream = sys.stderr if c.ok is False else sys.stdout
+        print(f"  {mark}  {c.name}: {c.detail}", file=stream)
+        if c.fix and c.ok is not True:
+            print(f"          fix: {c.fix}", file=stream)
+    broken = [c.name for c in checks if c.core and not c.ok]
+    if broken:
+        print(f"mdfpyomo: error: the core set-up is broken ({', '.join(broken)}); run the "
+              "fix commands above", file=sys.stderr)
+        return 1
+    print("core set-up works (cyipopt, PyNumero ASL, a real solve)")
+    return 0
+
+
+def add_parser(subparsers) -> None:
+    """Add the ``doctor`` sub-command to the ``mdfpyomo`` parser."""
+    from mdfpyomo.options import add_quiet
+
+    p = subparsers.add_parser(
+        "doctor", help="check the installation (solvers, libraries) and name the fix of "
+                       "each failure",
+        description="Check Python and the packages, cyipopt, PyNumero's ASL library and a tiny "
+                    "real solve (the core: exit code 1 when one fails), then the optional MIP "
+                    "solvers (SCIP, HiGHS, Gurobi) and a configured dask scheduler.")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   default=os.environ.get("DASK_SCHEDULER_ADDRESS"),
+                   help="dask scheduler to check, e.g. tcp://host:8786 "
+                        "(default: $DASK_SCHEDULER_ADDRESS; none: not checked)")
+    add_quiet(p)
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    """Run ``mdfpyomo doctor``; returns the exit code."""
+    print(f"mdfpyomo doctor: checking the installation of {sys.executable}")
+    return report(run_checks(args.scheduler))

@@ -1,0 +1,74 @@
+"""``mdfpyomo doctor`` on this set-up, and with PyNumero's ASL library made unavailable."""
+
+import os
+import subprocess
+import sys
+from importlib import util
+
+from mdfpyomo.doctor import MIP_SOLVERS, check_mip, check_scheduler
+
+
+def _doctor(*args, **env):
+    environ = {k: v for k, v in os.environ.items() if k != "DASK_SCHEDULER_ADDRESS"}
+    return subprocess.run([sys.executable, "-m", "mdfpyomo.cli", "doctor", *args],
+                          capture_output=True, text=True, timeout=300, env={**environ, **env})
+
+
+def test_doctor_passes_every_core_check_here():
+    r = _doctor()
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "Traceback" not in r.stderr and "FAIL" not in r.stdout + r.stderr
+    for name in ("Python", "packages", "cyipopt", "PyNumero ASL library", "cyipopt solve"):
+        assert f"  ok    {name}: " in r.stdout, name
+    assert "tiny NLP optimum (0.447214, 0.894427)" in r.stdout
+    # each MIP solver: solved its tiny MILP, or not installed with the exact pip command
+    for label, module, package, _, _ in MIP_SOLVERS:
+        if util.find_spec(module) is not None:
+            assert f"  ok    {label} (optional): " in r.stdout
+            assert "tiny MILP optimum 20" in r.stdout
+        else:
+            assert f"  --    {label} (optional): {package} is not installed" in r.stdout
+            assert f"-m pip install {package}\n" in r.stdout
+    assert "dask scheduler (optional): none configured" in r.stdout
+    assert r.stdout.rstrip().endswith("core set-up works (cyipopt, PyNumero ASL, a real solve)")
+
+
+def test_doctor_fails_and_names_the_fix_without_the_asl_library(tmp_path):
+    # Pyomo looks for libpynumero_ASL in $PYOMO_CONFIG_DIR/lib: an empty one hides it
+    r = _doctor(PYOMO_CONFIG_DIR=str(tmp_path))
+    assert r.returncode == 1
+    assert "Traceback" not in r.stderr
+    assert f"FAIL  PyNumero ASL library: libpynumero_ASL not found (Pyomo looks in {tmp_path}/lib)" \
+        in r.stderr
+    fix = r.stderr.split("FAIL  PyNumero ASL library")[1].splitlines()[1]
+    assert fix.strip().startswith("fix: bash ") and "scripts/setup.sh" in fix
+    assert "build_pynumero" in fix or "apt-get install -y libamplsolver-dev" in fix
+    assert "FAIL  cyipopt solve: not run" in r.stderr
+    assert r.stderr.strip().splitlines()[-1].startswith(
+        "mdfpyomo: error: the core set-up is broken (PyNumero ASL library, cyipopt solve)")
+    # the parts that do work are still reported as working
+    assert "  ok    cyipopt: " in r.stdout
+
+
+def test_doctor_quiet_prints_only_failures(tmp_path):
+    r = _doctor("--quiet", "--scheduler", "tcp://127.0.0.1:9")
+    # a configured scheduler that cannot be used is reported, but it is optional
+    assert r.returncode == 0
+    assert r.stdout == ""
+    assert "FAIL  dask scheduler (optional):" in r.stderr and "fix: " in r.stderr
+
+
+def test_a_solver_that_is_not_installed_is_optional_and_names_pip():
+    c = check_mip("Nosolver", "mdfpyomo_no_such_module", "no-such-solver", "nosolver", {})
+    assert c.ok is None and not c.core
+    assert c.fix == f"{sys.executable} -m pip install no-such-solver"
+
+
+def test_scheduler_is_checked_only_when_configured():
+    assert check_scheduler(None).ok is None
+    c = check_scheduler("tcp://127.0.0.1:9")
+    assert c.ok is False and not c.core and "tcp://127.0.0.1:9" in c.detail
+    if util.find_spec("distributed") is None:
+        assert c.fix.endswith("-m pip install 'dask[distributed]'")
+    else:
+        assert c.fix.startswith("dask scheduler")
