@@ -1,16 +1,20 @@
 # The two commands of README.md: `make demo` and `make test`.  Both set
-# everything up first (scripts/setup.sh: idempotent, fast when done).
+# everything up first (scripts/setup.sh: idempotent, fast when done), then
+# check it (`mdfpyomo doctor`: a broken set-up stops here, naming the fix).
 PY := .venv/bin/python
 
-.PHONY: setup demo test test-slow open-loop bench clean
+.PHONY: setup doctor demo test test-slow open-loop bench clean
 
 setup:
 	@bash scripts/setup.sh
 
-demo: setup
+doctor: setup
+	.venv/bin/mdfpyomo doctor
+
+demo: doctor
 	$(PY) studies/closed_loop/run.py --out results/closed_loop
 
-test: setup
+test: doctor
 	.venv/bin/pytest -q
 
 test-slow: setup

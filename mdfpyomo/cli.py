@@ -168,7 +168,8 @@ def _add_loop(sub) -> None:
     p = sub.add_parser("loop", help="run MHE + NMPC in closed loop against the plant")
     p.add_argument("--method", choices=("perfect", "nocomp"), default="perfect",
                    help="perfect flaps, or sticky flaps without compensation")
-    p.add_argument("--scenario", choices=("steps", "noise"), default="steps")
+    p.add_argument("--scenario", choices=("steps", "noise"), default="steps",
+                   help="disturbance scenario of the plant (default: steps)")
     p.add_argument("--duration", type=number, default=None, metavar="S",
                    help="simulated time, s (default: the scenario's 1800 s)")
     add_seed(p, "the noise scenario and the sensor noise")
@@ -238,9 +239,12 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mdfpyomo: error: {exc} (`mdfpyomo doctor` checks the set-up)", file=sys.stderr)
         return 1
     except OSError as exc:
-        # a file that stopped being writable during the run (disk full, removed folder)
-        where = f"{exc.filename}: " if exc.filename else ""
-        print(f"mdfpyomo: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        # an output that could not be written after all (disk full, folder removed);
+        # a failed write often does not say which file it was
+        outputs = [getattr(args, k, None) for k in ("out", "plot", "out_params")]
+        where = exc.filename or ", ".join(o for o in outputs if o)
+        print(f"mdfpyomo: error: {where}: cannot write ({exc.strerror or exc})",
+              file=sys.stderr)
         return 1
 
 

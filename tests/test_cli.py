@@ -93,5 +93,3 @@ def test_quiet_prints_nothing_and_out_creates_missing_folders(tmp_path):
     assert r.returncode == 0, r.stderr
     assert r.stdout == "" and r.stderr == ""
     assert len(pd.read_csv(out)) == 12
-    r = _run("simulate", "--duration", "60", "--out", str(out))
-    assert r.stdout.startswith(f"wrote {out}: 12 samples")

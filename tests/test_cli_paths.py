@@ -4,6 +4,7 @@ Every command is run as a user runs it (a real subprocess). The checks are
 made when the command line is read, so none of these runs solves anything.
 """
 
+import os
 import subprocess
 import sys
 
@@ -132,3 +133,11 @@ def test_bad_value_is_one_line(tmp_path, argv, needle):
     assert len(lines) == 1 and lines[0].startswith("mdfpyomo: error: "), r.stderr
     assert needle in lines[0] and "Traceback" not in r.stderr
     assert not out.exists()
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/full"), reason="needs Linux's /dev/full")
+def test_a_write_that_fails_during_the_run_is_one_line_exit_1():
+    # /dev/full passes the checks (an existing writable file) and fails every write
+    r = _run("simulate", "--duration", "20", "--out", "/dev/full")
+    assert r.returncode == 1
+    assert r.stderr == "mdfpyomo: error: /dev/full: cannot write (No space left on device)\n"
