@@ -220,25 +220,22 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the exit code."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    # imported after parsing: a bad command line does not wait for pandas and Pyomo
+def _error_exit(exc: Exception, args) -> int:
+    """Print one line for an error the user can act on and return the exit code.
+
+    Anything else is raised again, with its traceback: it is a bug.
+    """
+    # imported here: a bad command line does not wait for pandas and Pyomo
     from mdfpyomo.logs import LogError
     from mdfpyomo.solver import SolverUnavailable
 
-    quiet = getattr(args, "quiet", False)
-    try:
-        with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
-            return args.func(args)
-    except (UsageError, ParameterError, LogError, PathError) as exc:
+    if isinstance(exc, (UsageError, ParameterError, LogError, PathError)):
         print(f"mdfpyomo: error: {exc}", file=sys.stderr)
         return 2
-    except SolverUnavailable as exc:
+    if isinstance(exc, SolverUnavailable):
         print(f"mdfpyomo: error: {exc} (`mdfpyomo doctor` checks the set-up)", file=sys.stderr)
         return 1
-    except OSError as exc:
+    if isinstance(exc, OSError):
         # an output that could not be written after all (disk full, folder removed);
         # a failed write often does not say which file it was
         outputs = [getattr(args, k, None) for k in ("out", "plot", "out_params")]
@@ -246,6 +243,19 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mdfpyomo: error: {where}: cannot write ({exc.strerror or exc})",
               file=sys.stderr)
         return 1
+    raise exc
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit code."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    quiet = getattr(args, "quiet", False)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
+            return args.func(args)
+    except Exception as exc:
+        return _error_exit(exc, args)
 
 
 if __name__ == "__main__":

@@ -282,12 +282,26 @@ def check_scheduler(address: str | None) -> Check:
     return Check(name, True, f"{address}: {workers} workers, a test task ran", core=False)
 
 
+def _guarded(name: str, check, *args, core: bool = True) -> Check:
+    """Run ``check``; a check that raises (Pyomo itself missing, say) is a failure."""
+    try:
+        return check(*args)
+    except Exception as exc:
+        return Check(name, False, f"the check raised {type(exc).__name__}: {exc}",
+                     _setup_command(), core=core)
+
+
 def run_checks(scheduler: str | None = None) -> list[Check]:
     """Run every check, core parts first; see the module docstring."""
-    checks = [check_python(), check_packages(), check_cyipopt(), check_asl()]
-    checks.append(check_ipopt_solve(checks[2].ok and checks[3].ok))
-    checks += [check_mip(*spec) for spec in MIP_SOLVERS]
-    checks.append(check_scheduler(scheduler))
+    checks = [_guarded("Python", check_python), _guarded("packages", check_packages),
+              _guarded("cyipopt", check_cyipopt),
+              _guarded("PyNumero ASL library", check_asl)]
+    checks.append(_guarded("cyipopt solve", check_ipopt_solve,
+                           bool(checks[2].ok and checks[3].ok)))
+    checks += [_guarded(f"{spec[0]} (optional)", check_mip, *spec, core=False)
+               for spec in MIP_SOLVERS]
+    checks.append(_guarded("dask scheduler (optional)", check_scheduler, scheduler,
+                           core=False))
     return checks
 
 

@@ -17,12 +17,26 @@ from __future__ import annotations
 import argparse
 import os
 import tempfile
+import functools
 from collections.abc import Callable
 from pathlib import Path
 
 
 class PathError(argparse.ArgumentTypeError, ValueError):
     """A path that cannot be used; the message is one line naming the path."""
+
+
+def _one_line(check):
+    """Turn an OSError met while looking at a path (a folder we may not enter) into PathError."""
+    @functools.wraps(check)
+    def checked(path, *args, **kwargs):
+        try:
+            return check(path, *args, **kwargs)
+        except PathError:
+            raise
+        except OSError as exc:
+            raise PathError(f"{path}: {exc.strerror or exc}") from None
+    return checked
 
 
 def _text(path) -> str:
@@ -52,6 +66,7 @@ def _check_creatable(folder: Path, path: str, what: str) -> None:
     _probe_folder(existing, path, what)
 
 
+@_one_line
 def check_input_file(path, what: str) -> str:
     """Return ``path`` if it is a readable file.
 
@@ -79,6 +94,7 @@ def check_input_file(path, what: str) -> str:
     return text
 
 
+@_one_line
 def check_output_file(path, what: str = "output file") -> str:
     """Return ``path`` if a file can be written there (an existing file is replaced).
 
@@ -103,6 +119,7 @@ def check_output_file(path, what: str = "output file") -> str:
     return text
 
 
+@_one_line
 def check_output_dir(path, what: str = "output folder", files: tuple[str, ...] = ()) -> str:
     """Return ``path`` if it is, or can be created as, a writable folder.
 
