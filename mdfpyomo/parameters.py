@@ -211,6 +211,8 @@ def read_toml(path: Path, error=None, what: str = "parameter file") -> dict:
         raise error(f"{path}: no such {what}") from None
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise error(f"{path}: not valid TOML (not UTF-8 text)") from None
 
 
 

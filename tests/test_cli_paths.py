@@ -141,3 +141,20 @@ def test_a_write_that_fails_during_the_run_is_one_line_exit_1():
     r = _run("simulate", "--duration", "20", "--out", "/dev/full")
     assert r.returncode == 1
     assert r.stderr == "mdfpyomo: error: /dev/full: cannot write (No space left on device)\n"
+
+
+@pytest.mark.parametrize("argv", [
+    # the model's and the plant's parameter files, and a log
+    ["loop", "--params", "BIN", "--out", "OK"],
+    ["simulate", "--plant", "pde", "--plant-params", "BIN", "--out", "OK.csv"],
+    ["fit", "BIN", "--out", "OK.json"],
+])
+def test_a_binary_file_is_one_line_naming_it(places, argv):
+    binary = places["tmp"] / "binary.toml"
+    binary.write_bytes(b"\x00\xff\xfe\x00")
+    r = _run(*[str(binary) if a == "BIN" else _fill(a, places) for a in argv])
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mdfpyomo: error: "), r.stderr
+    assert str(binary) in lines[0] and "Traceback" not in r.stderr
+    assert not (places["tmp"] / "out").exists()
