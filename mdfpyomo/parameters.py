@@ -235,17 +235,17 @@ def with_overrides(params: Parameters, overrides: dict[str, float]) -> Parameter
     return Parameters(dryer=dryer, operating=operating)
 
 
-def parse_assignment(text: str) -> tuple[str, float]:
-    """Parse ``NAME=VALUE`` as given to ``--set``; checks name and value."""
+def parse_assignment(text: str, option: str = "--set") -> tuple[str, float]:
+    """Parse ``NAME=VALUE`` as given to ``option``; checks name and value."""
     if "=" not in text:
-        raise ParameterError(f"--set {text!r}: expected NAME=VALUE")
+        raise ParameterError(f"{option} {text!r}: expected NAME=VALUE")
     name, _, value = text.partition("=")
     name = name.strip()
     for cls in _GROUPS.values():
         if name in field_names(cls):
             return name, check_value(cls, name, value.strip())
     raise ParameterError(
-        f"--set {text!r}: unknown parameter {name!r}; known: {', '.join(parameter_names())}")
+        f"{option} {text!r}: unknown parameter {name!r}; known: {', '.join(parameter_names())}")
 
 
 def write_parameters_toml(values: dict[str, float], path: str | Path,

@@ -102,7 +102,7 @@ def run(args) -> int:
 
     check_distinct({"--out": args.out, "--plot": args.plot, "--out-params": args.out_params},
                    {"LOG.csv": args.log, "--base-params": args.base_params})
-    fixed = dict(parse_assignment(text) for text in args.fix)
+    fixed = dict(parse_assignment(text, "--fix") for text in args.fix)
     cfg = FitConfig(params=tuple(args.params or DEFAULT_PARAMS), holdout=args.holdout,
                     sigma=tuple(_parse_sigma(args.sigma).items()),
                     x0=args.x0, x0_segment=args.x0_segment)
