@@ -279,7 +279,8 @@ def check_scheduler(address: str | None) -> Check:
     if answer != 3:
         return Check(name, False, f"{address}: a test task returned {answer!r}, not 3", start,
                      core=False)
-    return Check(name, True, f"{address}: {workers} workers, a test task ran", core=False)
+    return Check(name, True, f"{address}: {workers} worker{'s' * (workers != 1)}, a test task "
+                             "ran", core=False)
 
 
 def _guarded(name: str, check, *args, core: bool = True) -> Check:

@@ -5,6 +5,8 @@ import subprocess
 import sys
 from importlib import util
 
+import pytest
+
 from mdfpyomo.doctor import MIP_SOLVERS, check_mip, check_scheduler
 
 
@@ -72,3 +74,12 @@ def test_scheduler_is_checked_only_when_configured():
         assert c.fix.endswith("-m pip install 'dask[distributed]'")
     else:
         assert c.fix.startswith("dask scheduler")
+
+
+def test_a_running_scheduler_runs_the_test_task():
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster:
+        c = check_scheduler(cluster.scheduler_address)
+    assert c.ok is True, c.detail
+    assert c.detail == f"{cluster.scheduler_address}: 1 worker, a test task ran"
