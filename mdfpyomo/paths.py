@@ -15,9 +15,9 @@ system). The writers create missing folders themselves.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import tempfile
-import functools
 from collections.abc import Callable
 from pathlib import Path
 
@@ -32,8 +32,6 @@ def _one_line(check):
     def checked(path, *args, **kwargs):
         try:
             return check(path, *args, **kwargs)
-        except PathError:
-            raise
         except OSError as exc:
             raise PathError(f"{path}: {exc.strerror or exc}") from None
     return checked
