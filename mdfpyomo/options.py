@@ -2,7 +2,7 @@
 
 ``--seed N``
     seed of every random draw the command makes (a non-negative integer,
-    default 0); the same seed gives the same output, byte for byte.
+    default 0); the same seed gives the same random draws.
 ``--quiet``
     print nothing but errors (no progress, no tables, no "wrote" lines).
 ``--out``
