@@ -111,13 +111,13 @@ def _split_overrides(assignments: list[str]) -> tuple[dict, dict]:
 
 
 def _run_simulate(args) -> int:
+    check_distinct({"--out": args.out},
+                   {"--inputs": args.inputs, "--params": args.params,
+                    "--plant-params": args.plant_params})
     from mdfpyomo.excitation import make_inputs, read_inputs
     from mdfpyomo.logs import write_log
     from mdfpyomo.parameters import OperatingPoint, load_parameters, with_overrides
 
-    check_distinct({"--out": args.out},
-                   {"--inputs": args.inputs, "--params": args.params,
-                    "--plant-params": args.plant_params})
     known, other = _split_overrides(args.set)
     if args.duration <= 0:
         raise UsageError(f"--duration must be positive, got {args.duration:g}")

@@ -95,13 +95,13 @@ def _parse_sigma(items: list[str]) -> dict[str, float]:
 
 def run(args) -> int:
     """Run ``mdfpyomo fit``; returns the exit code."""
+    check_distinct({"--out": args.out, "--plot": args.plot, "--out-params": args.out_params},
+                   {"LOG.csv": args.log, "--base-params": args.base_params})
     from mdfpyomo.estimation import report
     from mdfpyomo.estimation.fit import DEFAULT_PARAMS, FitConfig, FitError, fit_log
     from mdfpyomo.logs import read_log
     from mdfpyomo.parameters import load_parameters, parse_assignment
 
-    check_distinct({"--out": args.out, "--plot": args.plot, "--out-params": args.out_params},
-                   {"LOG.csv": args.log, "--base-params": args.base_params})
     fixed = dict(parse_assignment(text, "--fix") for text in args.fix)
     cfg = FitConfig(params=tuple(args.params or DEFAULT_PARAMS), holdout=args.holdout,
                     sigma=tuple(_parse_sigma(args.sigma).items()),
