@@ -115,25 +115,43 @@ def add_measurement_noise(df: pd.DataFrame, seed: int,
 # Reading and validating a log
 # ---------------------------------------------------------------------------
 
-#: Plausible range of each schema column in its schema units, and what an
-#: out-of-range column most likely is.  The ranges are wide enough for any
-#: MDF dryer (they are not the model's operating window), narrow enough to
-#: catch a unit mistake: humidities as fractions, temperatures in degF or K,
-#: flaps as fractions.
+#: Plausible range of each column in its schema units (docs/logs.md).  The
+#: ranges hold for an MDF fibre dryer (they are wider than the model's
+#: operating window) and are narrow enough to catch a unit mistake:
+#: temperatures in degF or K, humidities in g/kg, moistures and flaps as
+#: fractions.  A dryer outside them widens a range with ``ranges=`` of
+#: :func:`read_log` (``mdfpyomo fit --allow-range COLUMN=LO:HI``).  Extra
+#: columns written by the simulators are checked too when present.
 PLAUSIBLE_RANGES: dict[str, tuple[float, float]] = {
     "a_c_cmd": (0.0, 100.0),
     "a_f_cmd": (0.0, 100.0),
     "a_c_pos": (0.0, 100.0),
     "a_f_pos": (0.0, 100.0),
-    "q_f": (0.0, 200.0),
-    "T_amb": (-50.0, 50.0),
-    "W_amb": (0.0, 0.1),
-    "T_hot": (50.0, 700.0),
-    "T_in": (20.0, 450.0),
-    "T_out": (10.0, 200.0),
-    "F_in": (0.0, 1000.0),
-    "X_f": (0.5, 60.0),
+    "q_f": (1.0, 150.0),
+    "T_amb": (-40.0, 50.0),
+    "W_amb": (0.0, 0.06),
+    "T_hot": (100.0, 550.0),
+    "T_in": (50.0, 300.0),
+    "T_out": (20.0, 150.0),
+    "F_in": (1.0, 500.0),
+    "X_f": (0.5, 40.0),
+    "X0_true": (5.0, 80.0),
+    "X_true": (0.5, 40.0),
+    "X_f_true": (0.5, 40.0),
 }
+
+#: Units of the extra columns that have a plausible range.
+_EXTRA_UNITS = {"X0_true": "%", "X_true": "%", "X_f_true": "%"}
+
+#: Ordering of temperatures that holds in every row of a dryer log, with a
+#: margin of several sensor noise deviations, K: the mixing chamber cannot
+#: heat the air above the hot gas, and the air cools while it dries the
+#: fibre.  A temperature logged in degF breaks one of them inside the ranges.
+TEMPERATURE_ORDER = (("T_in", "T_hot", 5.0), ("T_out", "T_in", 5.0))
+
+#: A flap whose position spans no more than this (%), the stiction band of
+#: the plant's flaps, counts as never moving (:func:`unmoved_flaps`).
+FLAP_MOVE_BAND = 0.5
 
 _BLANKS = ("", "nan", "na", "n/a", "null", "none")
 _TEMPERATURES = ("T_amb", "T_hot", "T_in", "T_out")
@@ -174,9 +192,23 @@ def _row(i: int) -> str:
     return f"row {i + 1} (line {i + 2})"
 
 
+def _header(path) -> list[str]:
+    """The header's names as written (pandas renames a repeated name ``X.1``)."""
+    import csv
+
+    with open(path, newline="", encoding="utf-8", errors="replace") as f:
+        first = next(csv.reader(f), [])
+    return [c.strip().lstrip("\ufeff") for c in first]
+
+
 def _check_columns(raw: pd.DataFrame, path) -> None:
     import difflib
 
+    header = _header(path)
+    for i, name in enumerate(header):
+        if name and name in header[:i]:
+            raise LogError(f"{path}: column {name!r}, header (line 1): the name appears twice "
+                           f"(columns {header.index(name) + 1} and {i + 1})")
     present = [str(c) for c in raw.columns]
     for col in LOG_COLUMNS:
         if col in present:
@@ -312,23 +344,72 @@ def _unit_hint(col: str, v: np.ndarray) -> str:
     return ""
 
 
-def _check_ranges(df: pd.DataFrame, path) -> None:
-    for col, (lo, hi) in PLAUSIBLE_RANGES.items():
+def _check_ranges(df: pd.DataFrame, path, ranges: dict) -> None:
+    for col, (lo, hi) in ranges.items():
+        if col not in df.columns:
+            continue
         v = df[col].to_numpy(dtype=float)
+        if np.isnan(v).all():
+            continue
         bad = (v < lo) | (v > hi)
         # Fractions pass a 0..100 range check, so flaps and X_f also fail
         # when the whole column is <= 1 (no MDF dryer runs with every
         # flap under 1 % or fibre drier than 1 %).
-        fraction = ((col in _FLAPS and v.max() <= 1.0) or (col == "X_f" and v.max() <= 1.0))
+        fraction = ((col in _FLAPS and np.nanmax(v) <= 1.0 and lo < 1.0)
+                    or (col == "X_f" and np.nanmax(v) <= 1.0 and lo < 1.0))
         if bad.any() or fraction:
-            i = int(np.flatnonzero(bad)[0]) if bad.any() else int(np.argmax(v))
-            unit = LOG_COLUMNS[col]
+            i = int(np.flatnonzero(bad)[0]) if bad.any() else int(np.nanargmax(v))
+            unit = LOG_COLUMNS.get(col) or _EXTRA_UNITS.get(col, "")
+            hint = _unit_hint(col, v) if col in PLAUSIBLE_RANGES else ""
             raise LogError(f"{path}: column {col!r}, {_row(i)}: {v[i]:g} {unit} is outside "
-                           f"the plausible range {lo:g}..{hi:g} {unit}{_unit_hint(col, v)}")
+                           f"the plausible range {lo:g}..{hi:g} {unit}{hint}; "
+                           f"--allow-range {col}=LO:HI widens it")
+
+
+def _check_order(df: pd.DataFrame, path) -> None:
+    for low, high, margin in TEMPERATURE_ORDER:
+        v, w = df[low].to_numpy(dtype=float), df[high].to_numpy(dtype=float)
+        bad = v > w + margin
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise LogError(f"{path}: column {low!r}, {_row(i)}: {v[i]:g} degC is above "
+                           f"{high} = {w[i]:g} degC, impossible in a dryer (is one of them "
+                           f"in degF, or are the columns swapped? the log needs degC)")
+
+
+def parse_range(text: str) -> tuple[str, tuple[float, float]]:
+    """``"COLUMN=LO:HI"`` -> ``(COLUMN, (LO, HI))`` in the column's units.
+
+    Raises
+    ------
+    LogError
+        If the text is not of that form, names no column with a range, or LO >= HI.
+    """
+    name, eq, span = text.partition("=")
+    name = name.strip()
+    lo_text, colon, hi_text = span.partition(":")
+    if not eq or not colon or name not in PLAUSIBLE_RANGES:
+        raise LogError(f"--allow-range {text!r}: expected COLUMN=LO:HI with COLUMN one of "
+                       f"{', '.join(PLAUSIBLE_RANGES)}")
+    try:
+        lo, hi = float(lo_text), float(hi_text)
+    except ValueError:
+        raise LogError(f"--allow-range {text!r}: LO and HI must be numbers") from None
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+        raise LogError(f"--allow-range {text!r}: LO must be finite and below HI")
+    return name, (lo, hi)
+
+
+def unmoved_flaps(df: pd.DataFrame, band: float = FLAP_MOVE_BAND) -> list[str]:
+    """Position columns of the flaps that never move by more than ``band`` (%)."""
+    return [c for c in ("a_c_pos", "a_f_pos")
+            if float(df[c].max() - df[c].min()) <= band]
 
 
 def read_log(path: str | Path, fill_gaps: float | None = None,
-             min_samples: int = 12) -> tuple[pd.DataFrame, LogInfo]:
+             min_samples: int = 12,
+             ranges: dict[str, tuple[float, float]] | None = None
+             ) -> tuple[pd.DataFrame, LogInfo]:
     """Read and validate a plant log.
 
     Parameters
@@ -341,6 +422,8 @@ def read_log(path: str | Path, fill_gaps: float | None = None,
         ``LogInfo.filled_outputs`` so that a fit leaves them out.  Without
         it any gap is an error.
     min_samples : fewest rows a usable log has.
+    ranges : plausible ranges that replace those of
+        :data:`PLAUSIBLE_RANGES` for the columns named (schema units).
 
     Returns
     -------
@@ -352,10 +435,11 @@ def read_log(path: str | Path, fill_gaps: float | None = None,
     LogError
         With a one-line message naming the file, the column and the first bad
         row, for: a missing file, a missing or misnamed column, a
-        non-numeric or infinite value, missing values (unless bridged),
-        duplicated or decreasing time, uneven sampling, a value outside
-        :data:`PLAUSIBLE_RANGES` (with a hint when the column looks like
-        fractions, degF, kelvin or g/kg), and a log that is too short.
+        column name that appears twice, a non-numeric or infinite value,
+        missing values (unless bridged), duplicated or decreasing time,
+        uneven sampling, a value outside :data:`PLAUSIBLE_RANGES` (with a
+        hint when the column looks like fractions, degF, kelvin or g/kg), a
+        row breaking :data:`TEMPERATURE_ORDER`, and a log that is too short.
     """
     path = Path(path)
     if fill_gaps is not None and not (fill_gaps >= 0 and np.isfinite(fill_gaps)):
@@ -365,6 +449,10 @@ def read_log(path: str | Path, fill_gaps: float | None = None,
         raw = pd.read_csv(path, dtype=str, keep_default_na=False, skipinitialspace=True)
     except FileNotFoundError:
         raise LogError(f"{path}: no such log file") from None
+    except IsADirectoryError:
+        raise LogError(f"{path}: is a folder, not a log file") from None
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read the log ({exc.strerror or exc})") from None
     except (pd.errors.EmptyDataError, pd.errors.ParserError, UnicodeDecodeError) as exc:
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else "empty file"
         raise LogError(f"{path}: not a readable CSV file ({first})") from None
@@ -378,7 +466,8 @@ def read_log(path: str | Path, fill_gaps: float | None = None,
     if len(df) < min_samples:
         raise LogError(f"{path}: column 'time_s': only {len(df)} samples; a fit needs at "
                        f"least {min_samples} ({min_samples * SAMPLE_TIME:g} s)")
-    _check_ranges(df, path)
+    _check_ranges(df, path, {**PLAUSIBLE_RANGES, **(ranges or {})})
+    _check_order(df, path)
     cols = list(LOG_COLUMNS) + [c for c in df.columns if c not in LOG_COLUMNS]
     info = LogInfo(path=str(path), n_samples=len(df), t0=float(df["time_s"].iloc[0]),
                    filled=filled, n_filled=n_filled, filled_outputs=filled_rows)

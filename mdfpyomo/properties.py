@@ -1,7 +1,7 @@
 """Psychrometric properties of humid air, written once for floats, numpy
 arrays and Pyomo expressions.
 
-Conventions (paper, section II-A, and DESIGN.md section 4):
+Conventions (paper, section II-A, and docs/design.md §1):
 
 - temperatures ``T`` in degC, pressures in Pa;
 - ``W`` is the *specific* humidity, kg of water per kg of humid air (the

@@ -1,7 +1,7 @@
 """Ipopt through cyipopt, with the checks that Pyomo itself does not make.
 
 ``SolverFactory('cyipopt').available()`` says True even when PyNumero's ASL
-library is missing (DESIGN.md section 6), so :func:`ipopt` checks
+library is missing (docs/design.md §3), so :func:`ipopt` checks
 ``AmplInterface.available()`` and says how to fix it.
 """
 

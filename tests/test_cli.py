@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from mdfpyomo.logs import LOG_COLUMNS
+from mdfpyomo.parameters import load_parameters
 
 
 def _run(*args):
@@ -24,8 +25,10 @@ def test_simulate_model_writes_schema_and_set_changes_output(tmp_path):
     a, b = pd.read_csv(base), pd.read_csv(low)
     assert list(a.columns[:len(LOG_COLUMNS)]) == list(LOG_COLUMNS)
     assert len(a) == 60
-    # (13): F_in is proportional to K_f
-    assert (b["F_in"] / a["F_in"]).to_numpy() == pytest.approx(44 / 55.0, rel=1e-6)
+    # (13): F_in is proportional to K_f; two Ipopt solves (tol 1e-8) written
+    # with 10 significant digits: the ratio holds to ~1e-8, rel=1e-6 is margin
+    K_f = load_parameters().dryer.K_f
+    assert (b["F_in"] / a["F_in"]).to_numpy() == pytest.approx(44 / K_f, rel=1e-6)
     # less air at the same split: less heat, wetter fibre at the end
     assert b["X_f"].iloc[-1] > a["X_f"].iloc[-1]
 

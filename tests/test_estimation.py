@@ -130,6 +130,8 @@ def test_predict_log_is_the_simulation(log_a):
     sim = simulate_model(inputs, params, noise=False)
     pred = predict_log(sim, params)
     for o in ("X_f", "T_in", "T_out", "F_in"):
+        # both are Ipopt solves of the same equations (tol 1e-8): agreement
+        # to 100 times that
         np.testing.assert_allclose(pred[f"{o}_pred"], sim[o], rtol=1e-6, atol=1e-6)
 
 

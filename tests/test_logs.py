@@ -53,6 +53,7 @@ def test_good_log_reads_unchanged(tmp_path):
     assert list(out.columns)[:len(LOG_COLUMNS)] == list(LOG_COLUMNS)
     assert "X0_true" in out.columns
     assert info.n_samples == N and info.n_filled == 0 and info.filled == {}
+    # written with 10 significant digits: round trip within 5e-10 relative
     np.testing.assert_allclose(out["T_in"], df["T_in"], rtol=1e-9)
 
 
@@ -179,11 +180,26 @@ def test_temperature_in_fahrenheit(tmp_path):
 
 def test_outlet_temperature_in_fahrenheit_alone(tmp_path):
     df = good_log()
-    df["T_out"] = df["T_out"] * 1.8 + 32      # ~158 degF: still below 200
-    df.loc[25:, "T_out"] = 85 * 1.8 + 32       # 185 degF
-    df.loc[40:, "T_out"] = 100 * 1.8 + 32      # 212 degF: out of range
+    df["T_out"] = df["T_out"] * 1.8 + 32      # ~158 degF: above the 150 degC limit
     msg = error_of(write(tmp_path, df))
-    assert "column 'T_out', row 41" in msg and "degF" in msg
+    assert "column 'T_out', row 1" in msg and "degF" in msg
+
+
+def test_inlet_in_fahrenheit_inside_its_range_breaks_the_temperature_order(tmp_path):
+    df = good_log()
+    df["T_hot"] = 200.0
+    df["T_in"] = 130.0 * 1.8 + 32              # 266 "degC": inside 50..300, above T_hot
+    msg = error_of(write(tmp_path, df))
+    assert "column 'T_in', row 1" in msg and "T_hot" in msg and "degF" in msg
+
+
+def test_allow_range_replaces_one_range(tmp_path):
+    df = good_log()
+    df["T_out"] = 160.0
+    path = write(tmp_path, df)
+    assert "--allow-range T_out=LO:HI" in error_of(path)
+    out, _ = read_log(path, ranges={"T_out": (20.0, 170.0)})
+    assert (out["T_out"] == 160.0).all()
 
 
 def test_temperature_in_kelvin(tmp_path):

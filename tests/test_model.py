@@ -16,6 +16,12 @@ from mdfpyomo.model.simulate import INPUT_MAP, build_simulation, simulate_model
 from mdfpyomo.model.steady_state import solve_steady_state, steady_values
 from mdfpyomo.parameters import load_parameters, with_overrides
 
+#: Ipopt's tol (mdfpyomo.solver): every equation of a converged solve holds
+#: to about this residual (scaled).  A value read from the solution is exact
+#: to the residual times the conditioning of the square system, hence the
+#: margins of 100 below; the equations are scaled to order one by hand.
+IPOPT_TOL = solver.DEFAULT_OPTIONS["tol"]
+
 
 @pytest.fixture(scope="module")
 def params():
@@ -107,7 +113,7 @@ def test_balances_close_at_every_point(params, step_a_c):
     for t in step_a_c.time:
         for name, r in _balances(b, t, params.dryer).items():
             worst[name] = max(worst.get(name, 0.0), abs(r))
-    assert max(worst.values()) < 1e-6, worst
+    assert max(worst.values()) < 100 * IPOPT_TOL, worst
 
 
 def test_wall_energy_balance_integrates(params, step_a_c):
@@ -124,7 +130,8 @@ def test_wall_energy_balance_integrates(params, step_a_c):
         h = tl[i + 1] - tl[i - 1]
         net = [pyo.value(b.Q_T[tt] - b.Q_ins[tt]) for tt in (tl[i], tl[i + 1])]
         flow += h * (0.75 * net[0] + 0.25 * net[1])
-    assert stored == pytest.approx(flow, rel=1e-6)
+    # (the quadrature is exact; what is left is the collocation residual)
+    assert stored == pytest.approx(flow, rel=100 * IPOPT_TOL)
 
 
 def test_run_from_steady_state_stays_there(params):
@@ -135,7 +142,8 @@ def test_run_from_steady_state_stays_there(params):
     for name in ("T_in", "T_out", "F_in", "X_f", "T_t", "X", "E"):
         var = getattr(b, name)
         vals = np.array([pyo.value(var[t]) for t in m.time])
-        np.testing.assert_allclose(vals, pyo.value(var[t0]), rtol=1e-8, atol=1e-8)
+        np.testing.assert_allclose(vals, pyo.value(var[t0]), rtol=100 * IPOPT_TOL,
+                                   atol=100 * IPOPT_TOL)
 
 
 def _final_change(params, name, size):
@@ -164,7 +172,7 @@ def test_step_signs(params, name, size, expect):
     for out, sign in expect.items():
         if sign == 0:
             # q_f and X0 do not reach the mixing chamber
-            assert abs(d[out]) < 1e-9, (name, out, d[out])
+            assert abs(d[out]) < 100 * IPOPT_TOL, (name, out, d[out])
         else:
             assert np.sign(d[out]) == sign and abs(d[out]) > 1e-4, (name, out, d[out])
 
@@ -175,7 +183,9 @@ def test_delay_is_exactly_25_s(params, step_a_c):
     for t in time:
         if t >= 25.0:
             k = time.find_nearest_index(t - 25.0, tolerance=1e-6)
-            assert pyo.value(b.X_delayed[t]) == pytest.approx(pyo.value(b.X[time.at(k)]), abs=1e-9)
+            # a linear equation with unit coefficients: its residual is Ipopt's
+            assert pyo.value(b.X_delayed[t]) == pytest.approx(pyo.value(b.X[time.at(k)]),
+                                                              abs=10 * IPOPT_TOL)
     X_base = pyo.value(b.X[time.first()])
     moved = [t for t in time if abs(pyo.value(b.X[t]) - X_base) > 1e-6]
     moved_delayed = [t for t in time if abs(pyo.value(b.X_delayed[t]) - X_base) > 1e-6]
@@ -186,7 +196,9 @@ def test_delay_is_exactly_25_s(params, step_a_c):
 def test_psychrometric_option_solves_near_stull(params):
     v_s = steady_values(solve_steady_state(params).ss)
     v_p = steady_values(solve_steady_state(params, DryerConfig(wet_bulb="psychrometric")).ss)
-    assert v_p["T_wb"] == pytest.approx(properties.psychrometric_wet_bulb(v_p["T_out"], v_p["W_out"]), abs=1e-6)
+    # the wet-bulb equation solved by Ipopt against bisection to 1e-10 K
+    assert v_p["T_wb"] == pytest.approx(properties.psychrometric_wet_bulb(v_p["T_out"], v_p["W_out"]),
+                                        abs=100 * IPOPT_TOL)
     assert abs(v_s["T_wb"] - v_p["T_wb"]) < 3.0
 
 
@@ -194,4 +206,6 @@ def test_K_f_scales_air_flow_exactly(params):
     inputs = make_inputs(params.operating, 60.0, "steps")
     a = simulate_model(inputs, params)
     b = simulate_model(inputs, with_overrides(params, {"K_f": 50.0}))
-    np.testing.assert_allclose(b["F_in"] / a["F_in"], 50.0 / params.dryer.K_f, rtol=1e-8)
+    # two Ipopt solves, each holding (13) to its tolerance
+    np.testing.assert_allclose(b["F_in"] / a["F_in"], 50.0 / params.dryer.K_f,
+                               rtol=100 * IPOPT_TOL)

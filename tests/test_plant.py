@@ -29,6 +29,13 @@ from mdfpyomo.plant.tube import _p_ws, equilibrium_moisture, wet_bulb
 P = load_plant_parameters()
 OP = load_parameters().operating
 
+#: What the plant guarantees about an output computed twice along slightly
+#: different paths (a steady state, then steps from it): solve_ivp holds each
+#: state along the tube to its relative tolerance ``rtol`` (plant.toml), so an
+#: outlet value is exact only to about rtol times its size.  Ten times that
+#: allows for the error accumulating along l and through the cyclone.
+PLANT_RTOL = 10.0 * P.tube.rtol
+
 
 @pytest.fixture(scope="module")
 def nominal_plant():
@@ -75,11 +82,15 @@ def test_simulate_pde_exits_2_on_a_bad_set(tmp_path, capsys):
 def test_scalar_psychrometrics_match_the_properties_module():
     for T in (20.0, 47.0, 80.0, 150.0):
         assert _p_ws(T)[0] == pytest.approx(properties.saturation_pressure(T), rel=1e-12)
+        # central difference: truncation ~h^2 (3rd/1st derivative) ~ 1e-10,
+        # round-off ~eps p / (h p') ~ 1e-10, far below rel=1e-6
         h = 1e-5
         slope = (properties.saturation_pressure(T + h) - properties.saturation_pressure(T - h)) / (2 * h)
         assert _p_ws(T)[1] == pytest.approx(slope, rel=1e-6)
     for T, W in [(80.0, 0.05), (186.0, 0.011), (60.0, 0.02)]:
         r = W / (1 - W)
+        # Newton to a 1e-11 K step against bisection to 1e-10 K: 1e-7 K
+        # leaves a factor 1000
         assert wet_bulb(T, r, properties.P_ATM) == pytest.approx(
             properties.psychrometric_wet_bulb(T, W), abs=1e-7)
 
@@ -190,15 +201,18 @@ def test_nominal_steady_state_is_in_the_required_region(nominal_plant):
     assert 66.0 < y0["T_out"] < 88.0            # published outlet range
     assert 45.0 < y0["F_in"] < 65.0
     assert 2.0 < tv["E"] < 3.0                   # ~2.5 kg/s evaporated
-    # a steady state: the wall loses to ambient what the air gives it
-    assert tv["Q_loss"] == pytest.approx(tv["Q_wall"], rel=1e-6)
+    # a steady state: the wall loses to ambient what the air gives it, to the
+    # integrator's accuracy of the heat the air gives (Q_wall)
+    assert tv["Q_loss"] == pytest.approx(tv["Q_wall"], rel=PLANT_RTOL)
 
 
 def test_initial_steady_state_is_a_fixed_point_of_the_step(nominal_plant):
     plant, y0 = nominal_plant
     y1 = plant.step(OP.a_c, OP.a_f)
     for key in ("T_in", "T_out", "F_in", "X_f"):
-        assert y1[key] == pytest.approx(y0[key], abs=1e-6)
+        # integrator accuracy, not bit-equality: a sample of 5 s re-solves the
+        # tube from a wall that is at rest only to the steady state's tolerance
+        assert y1[key] == pytest.approx(y0[key], rel=PLANT_RTOL)
 
 
 def test_balances_close_at_every_sample_under_excitation_and_noise():
@@ -227,6 +241,9 @@ def test_balances_close_at_every_sample_under_excitation_and_noise():
                  + q_d * (tp.C_pf + tp.C_pw * x_out) * tv["T_p_out"] + tv["Q_wall"])
         errors.append((abs(water_in - water_out) / water_in, abs(e_in - e_out) / e_in))
     errors = np.array(errors)
+    # water and energy are linear invariants of the tube's equations, so they
+    # close to round-off whatever rtol; 1e-6 leaves room for the
+    # properties module's own round-off and for a wider rtol in plant.toml
     assert np.all(errors < 1e-6), errors.max(axis=0)
 
 
@@ -268,12 +285,17 @@ def test_log_schema_and_row_convention():
     assert len(df) == len(inputs)
     # the flap moves in row 10; T_in measured at t_10 still shows the old flap
     assert df["a_c_pos"][10] == 60.0 and df["a_c_pos"][9] == 55.0
-    assert df["T_in"][10] == pytest.approx(df["T_in"][0], abs=1e-9)
+    # T_in is algebraic (the mixing) in the same flaps and disturbances: the
+    # same computation on the same numbers, so equal to round-off
+    assert df["T_in"][10] == pytest.approx(df["T_in"][0], rel=1e-12)
     assert df["T_in"][11] > df["T_in"][10] + 1.0
     # X_f reacts only after the 25 s delay: the fibre dried from t_10 on
     # reaches the sensor from t_15 on, and the lag shows it at t_16
-    assert df["X_f"][15] == pytest.approx(df["X_f"][0], abs=1e-9)
-    assert df["X_f"][16] < df["X_f"][0] - 1e-3
+    # before the delay X_f differs from its start only by the integrator's
+    # accuracy (the wall is at rest to that); the first response is 100
+    # times larger than that tolerance
+    assert df["X_f"][15] == pytest.approx(df["X_f"][0], rel=PLANT_RTOL)
+    assert df["X_f"][16] < df["X_f"][0] * (1 - 100 * PLANT_RTOL)
 
 
 def test_step_scenario_table():
@@ -343,10 +365,12 @@ def test_rest_flaps_put_the_plant_at_rest_at_the_set_point():
     a_c, a_f = plant.rest_flaps(13.0, 110.0, d)
     assert a_c + a_f == pytest.approx(110.0)
     y0 = plant.initialise(a_c, a_f, d)
-    assert y0["X_f"] == pytest.approx(13.0, abs=1e-5)
+    # brentq finds a_c to 1e-6 % (~1e-6 points of X_f); the steady X_f it
+    # matches is exact to the integrator's accuracy
+    assert y0["X_f"] == pytest.approx(13.0, rel=PLANT_RTOL)
     for _ in range(12):
         y = plant.step(a_c, a_f, d)
-    assert y["X_f"] == pytest.approx(13.0, abs=1e-4)
+    assert y["X_f"] == pytest.approx(13.0, rel=PLANT_RTOL)
     # a wetter target needs less hot gas
     assert plant.rest_flaps(14.0, 110.0, d)[0] < a_c
     with pytest.raises(ValueError, match="no flap pair"):

@@ -6,11 +6,19 @@
                  [--fix NAME=VALUE ...] [--fill-gaps SECONDS] [--x0 constant|nominal]
                  [--x0-segment SECONDS]
                  [--sigma OUTPUT=STD ...] [--base-params FILE.toml]
+                 [--allow-range COLUMN=LO:HI ...] [--allow-unidentifiable]
                  --out FIT.json [--plot FIT.png] [--out-params FILE.toml]
 
 A bad log or option is a one-line ``mdfpyomo: error: ...`` with exit code 2
 (``LogError`` / ``ParameterError``, turned into that by ``mdfpyomo.cli``);
 a fit that Ipopt cannot solve is a one-line error with exit code 1.
+
+A log whose flaps never move (``mdfpyomo.logs.unmoved_flaps``) cannot tell
+K_f, K_T and gamma1 apart from X0 and from each other: only their combined
+effect on the output levels shows.  Fitting any of them from such a log is
+a one-line ``mdfpyomo: warning: ...`` and exit code 2, unless
+``--allow-unidentifiable`` is given (then the warning is printed and the fit
+runs).
 """
 
 from __future__ import annotations
@@ -51,6 +59,12 @@ def add_parser(subparsers) -> None:
     p.add_argument("--base-params", metavar="FILE.toml", default=None,
                    help="parameter file with the model constants and initial guesses "
                         "(default: nominal)")
+    p.add_argument("--allow-range", action="append", default=[], metavar="COLUMN=LO:HI",
+                   help="widen the plausible range of a log column, in its units "
+                        "(repeatable; ranges in docs/logs.md)")
+    p.add_argument("--allow-unidentifiable", action="store_true",
+                   help="fit K_f, K_T, gamma1 even from a log whose flaps never move "
+                        "(warns instead of stopping)")
     p.add_argument("--out", required=True, metavar="FIT.json", help="fit report (JSON)")
     p.add_argument("--plot", metavar="FIT.png", default=None,
                    help="figure of measured vs predicted outputs")
@@ -79,11 +93,36 @@ def _parse_sigma(items: list[str]) -> dict[str, float]:
     return sigma
 
 
+#: Parameters that only flap moves separate (module docstring).
+FLAP_PARAMS = ("K_f", "K_T", "gamma1")
+
+
+def identifiability_warning(df, path, params, fixed) -> str | None:
+    """One line saying why K_f, K_T, gamma1 are not identifiable, or None.
+
+    Parameters
+    ----------
+    df : the log read by :func:`mdfpyomo.logs.read_log`.
+    path : its file, for the message.
+    params : names to estimate; fixed : names held by ``--fix``.
+    """
+    from mdfpyomo.logs import FLAP_MOVE_BAND, unmoved_flaps
+
+    still = unmoved_flaps(df)
+    hit = [n for n in FLAP_PARAMS if n in params and n not in fixed]
+    if len(still) < 2 or not hit:
+        return None
+    return (f"{path}: columns 'a_c_pos' and 'a_f_pos' never move (by more than "
+            f"{FLAP_MOVE_BAND:g} %), so {', '.join(hit)} are not identifiable from this log "
+            f"(it shows only their joint effect on the output levels); fit fewer parameters "
+            f"(--params X0), hold them (--fix NAME=VALUE), or pass --allow-unidentifiable")
+
+
 def run(args) -> int:
     """Run ``mdfpyomo fit``; returns the exit code."""
     from mdfpyomo.estimation import report
     from mdfpyomo.estimation.fit import FitConfig, FitError, fit_log
-    from mdfpyomo.logs import read_log
+    from mdfpyomo.logs import parse_range, read_log
     from mdfpyomo.parameters import load_parameters, parse_assignment
 
     fixed = dict(parse_assignment(text) for text in args.fix)
@@ -93,7 +132,13 @@ def run(args) -> int:
     if args.x0_segment is not None and args.x0 == "nominal":
         raise ParameterError("--x0-segment estimates X0: it cannot go with --x0 nominal")
     params = load_parameters(args.base_params)
-    df, info = read_log(args.log, fill_gaps=args.fill_gaps)
+    ranges = dict(parse_range(text) for text in args.allow_range)
+    df, info = read_log(args.log, fill_gaps=args.fill_gaps, ranges=ranges)
+    warning = identifiability_warning(df, args.log, cfg.params, fixed)
+    if warning:
+        print(f"mdfpyomo: warning: {warning}", file=sys.stderr)
+        if not args.allow_unidentifiable:
+            return 2
     if info.n_filled:
         cols = ", ".join(f"{c} {n}" for c, n in info.filled.items())
         print(f"{args.log}: filled {info.n_filled} samples ({cols})")

@@ -1,4 +1,4 @@
-"""Uncertainty of a least-squares fit from the reduced Hessian (DESIGN.md section 6).
+"""Uncertainty of a least-squares fit from the reduced Hessian (docs/estimation.md, docs/design.md §3).
 
 At the optimum of ``min f(x) s.t. c(x) = 0`` split the primal variables
 into the degrees of freedom d (estimated parameters theta and the nuisance

@@ -1,4 +1,4 @@
-"""Performance measures of a closed-loop run (paper Tables I and II, DESIGN.md section 5).
+"""Performance measures of a closed-loop run (paper Tables I and II, docs/design.md §2).
 
 With e(t) = X_f(t) - X_fR(t) in percentage points, samples every dt = 5 s
 (rectangle rule, each sample standing for the 5 s that follow it):

@@ -6,7 +6,7 @@ clipped to the travel ``[a_min, a_max]`` (%).
 ``perfect``
     ``u_a(t) = u(t)``.
 ``sticky``
-    The paper's model (1) as read in DESIGN.md section 4 (He et al.'s model
+    The paper's model (1) as read in docs/design.md §1 (He et al.'s model
     with f_d = 0, pure stick-slip)::
 
         u_a(t) = u(t)         if |u(t) - u_a(t-1)| > f_s

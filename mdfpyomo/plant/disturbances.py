@@ -1,6 +1,6 @@
 """Disturbance scenarios of the plant: the step test and the noise test.
 
-Step test (DESIGN.md section 4, paper section IV): starting at
+Step test (docs/design.md §1, paper section IV): starting at
 ``t_first`` = 300 s and every ``t_every`` = 300 s, in this order::
 
     X_fR += 3 points, T_hot += 15 degC, q_f += 3 t/h,

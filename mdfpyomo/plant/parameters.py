@@ -144,7 +144,7 @@ class SensorParameters:
 
 @dataclass(frozen=True)
 class ScenarioParameters:
-    """The step test and the noise test (DESIGN.md section 4, paper section IV)."""
+    """The step test and the noise test (docs/design.md §1, paper section IV)."""
 
     step_X_fR: float = _p("%", "set-point step of X_fR", "any")
     step_T_hot: float = _p("K", "step of T_hot", "any")

@@ -84,7 +84,7 @@ def main(argv=None) -> int:
     table = metrics_table(results)
     table.to_csv(out / "table.csv")
     plot_comparison(results, out / "comparison.png")
-    print("\nMetrics (DESIGN.md §5; X_f in %, times in s)")
+    print("\nMetrics (docs/design.md §2; X_f in %, times in s)")
     print(table.to_string(float_format=lambda v: f"{v:10.4g}"))
     print(f"\nwrote {out}/table.csv, comparison.png and {', '.join(METHODS)}/"
           "{timeseries.csv, metrics.json, figure.png}")
