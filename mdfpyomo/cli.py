@@ -19,10 +19,16 @@ A user error (bad option value, unknown parameter, bad CSV) prints one line
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 
-from mdfpyomo.logs import LogError
-from mdfpyomo.parameters import ParameterError
+from mdfpyomo import interrupt
+
+if __name__ == "__main__":  # python -m mdfpyomo.cli; the command starts in mdfpyomo.entry
+    interrupt.install_early()  # before the heavy imports below
+
+from mdfpyomo.logs import LogError  # noqa: E402
+from mdfpyomo.parameters import ParameterError  # noqa: E402
 
 
 class UsageError(ValueError):
@@ -140,6 +146,13 @@ def _add_loop(sub) -> None:
     p.add_argument("--params", metavar="FIT.toml", help="controller model parameters")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.add_argument("--fault", action="append", default=[], metavar="KIND:SIGNAL:START_S:DURATION_S",
+                   help="sensor fault (repeatable): KIND nan, frozen, spike, drift or dropout; "
+                        "SIGNAL X_f, T_in, F_in or T_out (docs/reliability.md)")
+    p.add_argument("--spike-size", type=float, default=None, metavar="SIGMAS",
+                   help="height of a spike fault, in noise deviations of the signal (default 60)")
+    p.add_argument("--drift-rate", type=float, default=None, metavar="SIGMAS_PER_MIN",
+                   help="rate of a drift fault, noise deviations per minute (default 4)")
     p.set_defaults(func=_run_loop)
 
 
@@ -151,16 +164,39 @@ def _run_loop(args) -> int:
     if args.duration is not None and args.duration < 10:
         raise UsageError(f"--duration must be at least 10 s, got {args.duration:g}")
     params = load_parameters(args.params)
+    faults, sizes = _faults(args)
     cfg = LoopConfig(method=args.method, scenario=args.scenario, duration=args.duration,
-                     seed=args.seed, progress=not args.quiet)
+                     seed=args.seed, progress=not args.quiet, faults=faults, fault_sizes=sizes)
     result = run_loop(cfg, params)
     out = write_run(result, args.out, title=f"{args.method}, {args.scenario}")
     m = result.metrics
     print(" ".join(f"{k}={m[k]:.4g}" if isinstance(m[k], float) else f"{k}={m[k]}"
                    for k in ("ISE", "IAE5", "IAE3", "Te95_s", "cpu_nmpc_mean_s",
                              "moves_a_c", "moves_a_f", "solver_failures")))
+    if faults:
+        fs = m["faults"]
+        print("faults " + " ".join(f"{k}={fs['detected'][k]}/{n}" for k, n in
+                                   fs["injected"].items() if n) + " (detected/injected)")
     print(f"wrote {out}/timeseries.csv, metrics.json, figure.png")
     return 0
+
+
+def _faults(args):
+    """``--fault``, ``--spike-size``, ``--drift-rate`` -> (faults, FaultSizes)."""
+    from mdfpyomo.loop.faults import FaultError, FaultSizes, parse_fault
+
+    try:
+        faults = tuple(parse_fault(text) for text in args.fault)
+    except FaultError as exc:
+        raise UsageError(str(exc)) from None
+    sizes = FaultSizes()
+    for flag, value, name in (("--spike-size", args.spike_size, "spike_sigmas"),
+                              ("--drift-rate", args.drift_rate, "drift_sigmas_per_min")):
+        if value is not None:
+            if not value > 0:
+                raise UsageError(f"{flag} must be positive, got {value:g}")
+            sizes = dataclasses.replace(sizes, **{name: value})
+    return faults, sizes
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -178,7 +214,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        return args.func(args)
+        # Ctrl-C / SIGTERM: one line, exit 130 / 143 (mdfpyomo.interrupt)
+        return interrupt.run(lambda: args.func(args))
     except (UsageError, ParameterError, LogError) as exc:
         print(f"mdfpyomo: error: {exc}", file=sys.stderr)
         return 2

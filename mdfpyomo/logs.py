@@ -33,6 +33,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from mdfpyomo.atomic import replacing
+
 #: The fixed log columns and their units.
 LOG_COLUMNS: dict[str, str] = {
     "time_s": "s",
@@ -68,7 +70,8 @@ def write_log(df: pd.DataFrame, path: str | Path) -> None:
     """Write a plant log with the schema's columns first.
 
     Numbers are written with 10 significant digits, so that the same data
-    give the same file byte for byte.
+    give the same file byte for byte.  The file appears whole or not at all
+    (:mod:`mdfpyomo.atomic`).
 
     Raises
     ------
@@ -80,8 +83,8 @@ def write_log(df: pd.DataFrame, path: str | Path) -> None:
         raise LogError(f"{path}: cannot write a log without column {missing[0]!r}")
     extra = [c for c in df.columns if c not in LOG_COLUMNS]
     out = df[list(LOG_COLUMNS) + extra]
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    out.to_csv(path, index=False, float_format="%.10g", lineterminator="\n")
+    with replacing(path) as tmp:
+        out.to_csv(tmp, index=False, float_format="%.10g", lineterminator="\n")
 
 #: Standard deviation of the measurement noise that ``--noise`` adds to each
 #: measured output (units of the log): the order of an industrial

@@ -20,6 +20,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mdfpyomo.atomic import write_text
+
 
 #: The repository's data/ folder.
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
@@ -265,4 +267,4 @@ def write_parameters_toml(values: dict[str, float], path: str | Path,
     unknown = set(values) - set(parameter_names())
     if unknown:
         raise ParameterError(f"unknown parameter {sorted(unknown)[0]!r}")
-    Path(path).write_text("\n".join(lines) + "\n")
+    write_text(path, "\n".join(lines) + "\n")

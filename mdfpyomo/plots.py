@@ -9,6 +9,8 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402  (after the backend is chosen)
 
+from mdfpyomo.atomic import save_figure  # noqa: E402
+
 #: Axis label of each log quantity.
 LABELS = {"X_f": "X_f [%]", "T_in": "T_in [°C]", "T_out": "T_out [°C]", "F_in": "F_in [kg/s]"}
 
@@ -41,8 +43,7 @@ def plot_step_responses(responses: dict, path: str | Path,
                 ax.set_xlabel("t [min]", fontsize=8)
             ax.tick_params(labelsize=7)
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -97,6 +98,5 @@ def plot_closed_loop(ts, path: str | Path, title: str = "", events=()) -> None:
     if title:
         axes[0].set_title(title)
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)

@@ -3,7 +3,7 @@
 Over the window [t_k - 5 N, t_k] (N + 1 sample points j = 0..N), with the
 logged flap positions and measured disturbances as fixed inputs::
 
-    min  sum_{j=0}^{N} sum_{y in X_f, T_in, F_in, T_out} ((y_j^meas - y(t_j)) / sigma_y)^2
+    min  sum_{j=0}^{N} sum_{y in X_f, T_in, F_in, T_out} w_yj ((y_j^meas - y(t_j)) / sigma_y)^2
        + ((T_t(t_0) - T_t^prior) / sigma_T_t)^2 + ((X_f(t_0) - X_f^prior) / sigma_X_f)^2
        + sum_{theta in gamma1, K_f, K_T} ((theta - theta^prior) / sigma_theta)^2
        + ((X0_0 - X0^prior) / sigma_X0)^2 + sum_{j=1}^{N-1} ((X0_j - X0_{j-1}) / sigma_dX0)^2
@@ -17,6 +17,9 @@ logged flap positions and measured disturbances as fixed inputs::
   last parameter estimates.  The weights are fixed (``MHEConfig``).
 - The delay history X(t - 25 s) for the first 25 s of the window is taken
   from the previous estimates of X, kept by absolute time.
+- w_yj is 1, or 0 for a measurement that :mod:`mdfpyomo.estimation.screening`
+  flags (missing, NaN, out of range, a spike, a frozen sensor): a bad
+  sample is left out of the fit and the window carries on with the rest.
 
 Why N = 24 (120 s): the window must hold the 25 s delay plus the cyclone
 lag (tau = 40 s) so that a move of X shows in X_f inside it, and a few
@@ -27,13 +30,14 @@ arrival cost, not by the window.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pyomo.environ as pyo
 from pyomo.environ import units as u
 
 from mdfpyomo.control.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
+from mdfpyomo.estimation.screening import ScreenConfig, SensorScreen
 from mdfpyomo.logs import MEASUREMENT_NOISE_STD
 from mdfpyomo.model.discretization import (discretize, make_horizon, piecewise_constant_eqns,
                                            sample_index, sample_points)
@@ -73,6 +77,7 @@ class MHEConfig:
     sigma_dX0: float = 0.03
     max_cpu_time: float = 4.0
     X0_per_sample: bool = True
+    screen: ScreenConfig = ScreenConfig()
 
 
 @dataclass(frozen=True)
@@ -83,6 +88,7 @@ class MHEResult:
     estimates: dict    # X0 (%), gamma1, K_f (kg/s), K_T
     stats: SolveStats
     success: bool
+    flags: dict = field(default_factory=dict)  # signal -> why it was left out
 
 
 class MHE:
@@ -103,6 +109,7 @@ class MHE:
         self.m = self._build()
         d, m = self.m.dryer, self.m
         params_vars = [m.y_meas[o, j] for o in OUTPUTS for j in m.samples]
+        params_vars += [m.y_weight[o, j] for o in OUTPUTS for j in m.samples]
         params_vars += [m.prior[n] for n in m.prior_names]
         params_vars += [d.X_hist[t] for t in self._hist_times]
         for name in INPUT_NAMES:
@@ -116,6 +123,11 @@ class MHE:
         self._shift = time_shift_map(self.kept, m.time, time_indexed_vars(d, m.time))
         self._idx_meas = {o: self.kept.primal_indices([m.y_meas[o, j] for j in m.samples])
                           for o in OUTPUTS}
+        self._idx_weight = {o: self.kept.primal_indices([m.y_weight[o, j] for j in m.samples])
+                            for o in OUTPUTS}
+        self.screen = SensorScreen(cfg.screen)
+        self._weights = None    # (N+1, 4) weights w_yj of the window
+        self._estimate = None   # estimated outputs at the window end
         self._idx_inputs = {n: self.kept.primal_indices([getattr(d, n)[t] for t in m.time])
                             for n in INPUT_NAMES}
         self._idx_prior = {n: self.kept.primal_indices([m.prior[n]])[0] for n in m.prior_names}
@@ -140,6 +152,8 @@ class MHE:
         m.samples = pyo.RangeSet(0, cfg.N)
         units = {"X_f": u.percent, "T_in": u.delta_degC, "F_in": u.kg / u.s, "T_out": u.delta_degC}
         m.y_meas = pyo.Var(OUTPUTS, m.samples, initialize=0.0, doc="measurements in the window")
+        m.y_weight = pyo.Var(OUTPUTS, m.samples, initialize=1.0,
+                             doc="1, or 0 for a measurement left out (screening)")
         m.prior_names = pyo.Set(initialize=("T_t", "X_f", "X0") + THETA, ordered=True)
         m.prior = pyo.Var(m.prior_names, initialize=0.0, doc="arrival-cost priors")
         # free: initial states, X0 per sample, the parameters
@@ -159,7 +173,8 @@ class MHE:
 
         def unitless(o, j):
             return (m.y_meas[o, j] - getattr(d, o)[self._pts[j]] / units[o]) / sig[o]
-        m.cost_meas = pyo.Expression(expr=sum(unitless(o, j) ** 2 for o in OUTPUTS for j in m.samples))
+        m.cost_meas = pyo.Expression(expr=sum(m.y_weight[o, j] * unitless(o, j) ** 2
+                                              for o in OUTPUTS for j in m.samples))
         ends = [self._pts[j] for j in range(1, cfg.N + 1)]  # X0 of sample j-1 holds up to t_j
         m.cost_arrival = pyo.Expression(expr=(
             ((d.T_t[t0] / u.delta_degC - m.prior["T_t"]) / cfg.sigma_T_t) ** 2
@@ -190,6 +205,7 @@ class MHE:
         for t in self.m.time:
             d.X0[t].set_value(est["X0"])
         self._meas = np.tile([measurement[o] for o in OUTPUTS], (self.cfg.N + 1, 1))
+        self._weights = np.ones((self.cfg.N + 1, len(OUTPUTS)))
         self._inputs = np.tile([inputs[n] for n in INPUT_NAMES], (self.cfg.N + 1, 1))
         self._X = TimedValues(ss["X"])
         self.time = -5.0
@@ -202,18 +218,22 @@ class MHE:
 
         Parameters
         ----------
-        measurement : X_f (%), T_in, T_out (degC), F_in (kg/s) measured now.
+        measurement : X_f (%), T_in, T_out (degC), F_in (kg/s) measured now;
+            a value may be NaN or None (missing): the screen leaves it out.
         inputs_last : the flap positions (a_c, a_f, %) and disturbances (q_f
             t/h, T_amb, W_amb, T_hot) that held over the sample that just ended.
 
         Returns
         -------
-        MHEResult with the state and parameter estimates at the current time.
+        MHEResult with the state and parameter estimates at the current time
+        and the measurements the screen left out (``flags``).
         On failure the previous estimates are returned with ``success`` False.
         """
         if not self._started:
             raise RuntimeError("call start() first")
         N = self.cfg.N
+        measurement, weights, flags = self.screen(measurement, inputs_last, self._estimate)
+        self._weights = np.vstack([self._weights[1:], [weights[o] for o in OUTPUTS]])
         # slide the window: row N-1 of the inputs is the sample that just ended
         self._meas = np.vstack([self._meas[1:], [measurement[o] for o in OUTPUTS]])
         self._inputs = np.vstack([self._inputs[1:], self._inputs[-1:]])
@@ -224,6 +244,7 @@ class MHE:
         x = self.kept.read_primals()[self._shift]
         for j, o in enumerate(OUTPUTS):
             x[self._idx_meas[o]] = self._meas[:, j]
+            x[self._idx_weight[o]] = self._weights[:, j]
         for j, n in enumerate(INPUT_NAMES):
             x[self._idx_inputs[n]] = self._inputs[self._sample_of, j]
         d = self.m.dryer
@@ -235,6 +256,7 @@ class MHE:
         t1 = m.time.at(3)  # the end of the window's first sample
         t_end = m.time.last()
         if stats.success:
+            self._estimate = {o: getattr(d, o)[t_end].value for o in OUTPUTS}
             for t in m.time:
                 self._X.set(t_start + t, d.X[t].value)
             # drop what no later window can need
@@ -248,7 +270,7 @@ class MHE:
         return MHEResult(state={"T_t": d.T_t[t_end].value, "X_f": d.X_f[t_end].value},
                          estimates={"X0": d.X0[t_end].value,
                                     **{n: getattr(d, n).value for n in THETA}},
-                         stats=stats, success=stats.success)
+                         stats=stats, success=stats.success, flags=flags)
 
     def X_history(self, offsets: np.ndarray) -> np.ndarray:
         """Estimated X (%) at the given seconds before now (for the NMPC's delay)."""

@@ -20,6 +20,7 @@ import json
 import math
 from pathlib import Path
 
+from mdfpyomo.atomic import save_figure, write_text
 from mdfpyomo.estimation.fit import OUTPUTS, FitConfig, FitResult
 from mdfpyomo.logs import LOG_COLUMNS
 from mdfpyomo.parameters import parameter_units, write_parameters_toml
@@ -72,8 +73,7 @@ def to_dict(result: FitResult, cfg: FitConfig) -> dict:
 
 def write_json(result: FitResult, cfg: FitConfig, path: str | Path) -> None:
     """Write FIT.json."""
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Path(path).write_text(json.dumps(to_dict(result, cfg), indent=2) + "\n")
+    write_text(path, json.dumps(to_dict(result, cfg), indent=2) + "\n")
 
 
 def table(result: FitResult) -> str:
@@ -141,6 +141,5 @@ def plot(result: FitResult, path: str | Path, title: str = "") -> None:
     est = ", ".join(f"{k} = {v:.4g}" for k, v in result.values.items())
     fig.suptitle(f"{title}\n{est}" if title else est, fontsize=9)
     fig.tight_layout()
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     plt.close(fig)

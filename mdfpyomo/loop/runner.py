@@ -18,6 +18,13 @@ the log schema's columns plus every controller signal and timing.
 
 Methods: ``perfect`` (the plant's flaps are perfect) and ``nocomp`` (the
 plant's flaps stick, model (1); the controller does not know it).
+
+Sensor faults (``LoopConfig.faults``, :mod:`mdfpyomo.loop.faults`) act on
+the measurements between the plant and the MHE; the time series records
+what the sensors delivered (``X_f`` etc., empty for NaN or a dropout), the
+fault on each signal (``fault_<signal>``: the fault's index, -1 for none)
+and what the MHE's screen left out (``flag_<signal>``: the reason, or
+empty), and the metrics count faults injected and detected by kind.
 """
 
 from __future__ import annotations
@@ -30,8 +37,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from mdfpyomo import interrupt
 from mdfpyomo.control.nmpc import NMPC, NMPCConfig
 from mdfpyomo.estimation.mhe import MHE, MHEConfig
+from mdfpyomo.loop.faults import FAULT_SIGNALS, FaultInjector, FaultSizes, fault_summary
 from mdfpyomo.loop.metrics import loop_metrics
 from mdfpyomo.parameters import OperatingPoint, Parameters, load_parameters
 from mdfpyomo.plant.disturbances import scenario_table
@@ -60,6 +69,8 @@ class LoopConfig:
     fail_steps : samples at which the NMPC is run with ``max_iter = 0``, a
         real Ipopt failure used to test the fallback.
     progress : print progress to stderr every minute of simulated time.
+    faults : sensor faults (:class:`mdfpyomo.loop.faults.Fault`).
+    fault_sizes : their spike and drift sizes.
     """
 
     method: str = "perfect"
@@ -71,6 +82,8 @@ class LoopConfig:
     deadline: float = 4.0
     fail_steps: frozenset = frozenset()
     progress: bool = True
+    faults: tuple = ()
+    fault_sizes: FaultSizes = FaultSizes()
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -134,11 +147,17 @@ def run_loop(cfg: LoopConfig, params: Parameters,
     mhe.start(_meas(y), {**positions, **measured})
     u_prev = {"a_c": a_c0, "a_f": a_f0}
     X_f_true = plant.true_values()["X_f"]  # noise-free X_f at the row's time
+    inject = FaultInjector(cfg.faults, cfg.fault_sizes)
     rows = []
     wall0 = time.perf_counter()
     for k in range(n):
+        interrupt.check()  # in case a solver swallowed the handler's exception
         row_sc = sc.iloc[k]
-        r_m = mhe.update(_meas(y), {**positions, **measured})
+        y_read, injected = inject(5.0 * k, _meas(y))
+        r_m = mhe.update(y_read, {**positions, **measured})
+        if r_m.flags and cfg.progress:
+            log.info("t=%g s: left out of the MHE: %s", 5.0 * k,
+                     ", ".join(f"{s} ({why})" for s, why in r_m.flags.items()))
         if not r_m.success:
             log.warning("t=%g s: MHE failed (%s); keeping its previous estimates",
                         5.0 * k, r_m.stats.message)
@@ -159,7 +178,8 @@ def run_loop(cfg: LoopConfig, params: Parameters,
             # the log convention: disturbances that held over the sample
             # starting at t_k, outputs measured at t_k
             **{c: y_next[c] for c in MEASURED},
-            **{c: y[c] for c in ("T_in", "T_out", "F_in", "X_f")},
+            **{c: (np.nan if y_read[c] is None else y_read[c])
+               for c in ("T_in", "T_out", "F_in", "X_f")},
             "X_fR": float(row_sc["X_fR"]), "X_f_true": X_f_true,
             "X0_true": float(row_sc["X0"]), "d_f": float(row_sc["d_f"]),
             "X0_hat": r_m.estimates["X0"], "gamma1_hat": r_m.estimates["gamma1"],
@@ -169,6 +189,8 @@ def run_loop(cfg: LoopConfig, params: Parameters,
             "nmpc_ok": r.success, "nmpc_wall_s": r.stats.wall_s, "nmpc_ipopt_s": r.stats.ipopt_s,
             "nmpc_iter": r.stats.iterations, "mhe_ok": r_m.success, "mhe_wall_s": r_m.stats.wall_s,
             "mhe_ipopt_s": r_m.stats.ipopt_s, "mhe_iter": r_m.stats.iterations,
+            **{f"fault_{s}": injected.get(s, -1) for s in FAULT_SIGNALS},
+            **{f"flag_{s}": r_m.flags.get(s, "") for s in FAULT_SIGNALS},
         })
         X_f_true = truth["X_f"]
         positions = {"a_c": y_next["a_c_pos"], "a_f": y_next["a_f_pos"]}
@@ -186,6 +208,7 @@ def run_loop(cfg: LoopConfig, params: Parameters,
     events = scenario_events(pp, duration)
     metrics = loop_metrics(ts, events, cfg.deadline)
     metrics["build_s"] = build_s
+    metrics["faults"] = fault_summary(cfg.faults, ts)
     return LoopResult(timeseries=ts, metrics=metrics, events=events)
 
 

@@ -7,11 +7,17 @@ Table II.  For each method (``perfect``: perfect flaps; ``nocomp``: sticky
 flaps, model (1) with f_s = 0.5 %, the controller unaware) it writes
 ``DIR/METHOD/{timeseries.csv, metrics.json, figure.png}``, then
 ``DIR/table.csv`` and ``DIR/comparison.png``, and prints the metrics table.
+
+Every file appears whole or not at all; a method's folder is complete once
+its ``metrics.json`` exists (written last), so a rerun into the same folder
+skips those methods, says so, and reads their results back.  Ctrl-C or
+SIGTERM stops with one line and exit code 130 / 143.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 import matplotlib
@@ -20,7 +26,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from mdfpyomo.loop.outputs import METRIC_KEYS, write_run  # noqa: E402
+from mdfpyomo import interrupt  # noqa: E402
+from mdfpyomo.atomic import replacing, save_figure  # noqa: E402
+from mdfpyomo.loop.outputs import METRIC_KEYS, read_run, run_complete, same_run, write_run  # noqa: E402,E501
 from mdfpyomo.loop.runner import LoopConfig, run_loop  # noqa: E402
 from mdfpyomo.parameters import DATA_DIR, load_parameters  # noqa: E402
 
@@ -30,11 +38,31 @@ FITTED = DATA_DIR / "parameters" / "fitted_pde.toml"
 
 
 def closed_loop_study(duration: float = 900.0, scenario: str = "steps", seed: int = 0,
-                      params=None, methods=METHODS) -> dict:
-    """Run every method; returns ``{method: LoopResult}``."""
+                      params=None, methods=METHODS, out: Path | None = None) -> dict:
+    """Run every method; returns ``{method: LoopResult}``.
+
+    With ``out``, each run is written to ``out/METHOD`` as soon as it ends,
+    and a method whose folder already holds a complete run is read back
+    instead of run again.
+    """
     params = params or load_parameters(FITTED)
-    return {m: run_loop(LoopConfig(method=m, scenario=scenario, duration=duration, seed=seed),
-                        params) for m in methods}
+    results = {}
+    for m in methods:
+        folder = None if out is None else Path(out) / m
+        run = {"method": m, "scenario": scenario, "duration": duration, "seed": seed,
+               "params": dataclasses.asdict(params)}
+        if folder is not None and same_run(folder, run):
+            print(f"skip {m}: {folder} already holds this run, complete (metrics.json); "
+                  f"delete the folder to run it again", flush=True)
+            results[m] = read_run(folder)
+            continue
+        if folder is not None and run_complete(folder):
+            print(f"rerun {m}: {folder} holds a run with other settings", flush=True)
+        results[m] = run_loop(LoopConfig(method=m, scenario=scenario, duration=duration,
+                                         seed=seed), params)
+        if folder is not None:
+            write_run(results[m], folder, title=f"{m}, {scenario}", run=run)
+    return results
 
 
 def metrics_table(results: dict) -> pd.DataFrame:
@@ -60,7 +88,7 @@ def plot_comparison(results: dict, path: Path) -> None:
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     plt.close(fig)
 
 
@@ -78,11 +106,10 @@ def main(argv=None) -> int:
     print(f"closed-loop study: {', '.join(METHODS)}; {args.scenario} scenario, "
           f"{args.duration:g} s each", flush=True)
     results = closed_loop_study(args.duration, args.scenario, args.seed,
-                                params=load_parameters(args.params))
-    for m, r in results.items():
-        write_run(r, out / m, title=f"{m}, {args.scenario}")
+                                params=load_parameters(args.params), out=out)
     table = metrics_table(results)
-    table.to_csv(out / "table.csv")
+    with replacing(out / "table.csv") as tmp:
+        table.to_csv(tmp)
     plot_comparison(results, out / "comparison.png")
     print("\nMetrics (docs/design.md §2; X_f in %, times in s)")
     print(table.to_string(float_format=lambda v: f"{v:10.4g}"))
@@ -92,4 +119,4 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(interrupt.run(main, prog="closed_loop"))

@@ -16,6 +16,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from mdfpyomo import interrupt
+from mdfpyomo.atomic import replacing, write_text
 from mdfpyomo.excitation import make_inputs
 from mdfpyomo.model.simulate import INPUT_MAP, simulate_model
 from mdfpyomo.model.steady_state import solve_steady_state, steady_values
@@ -81,14 +83,17 @@ def main(argv=None) -> int:
     print(data["table"].to_string(index=False, float_format=lambda v: f"{v:9.4f}"))
     print("\nsimulation wall time per step: "
           + ", ".join(f"{k}: {v:.1f} s" for k, v in data["timings"].items()))
-    (out / "steady_state.json").write_text(json.dumps({k: float(v) for k, v in ss.items()}, indent=1))
-    data["table"].to_csv(out / "step_table.csv", index=False)
-    pd.concat([df.assign(step=label) for label, df in data["responses"].items()]).to_csv(
-        out / "step_responses.csv", index=False)
+    write_text(out / "steady_state.json",
+               json.dumps({k: float(v) for k, v in ss.items()}, indent=1))
+    with replacing(out / "step_table.csv") as tmp:
+        data["table"].to_csv(tmp, index=False)
+    with replacing(out / "step_responses.csv") as tmp:
+        pd.concat([df.assign(step=label) for label, df in data["responses"].items()]).to_csv(
+            tmp, index=False)
     plot_step_responses(data["responses"], out / "step_responses.png")
     print(f"\nwrote {out}/steady_state.json, step_table.csv, step_responses.csv, step_responses.png")
     return 0
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    raise SystemExit(interrupt.run(main, prog="open_loop"))

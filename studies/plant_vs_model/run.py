@@ -17,6 +17,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from mdfpyomo import interrupt
+from mdfpyomo.atomic import replacing, save_figure
 from mdfpyomo.excitation import make_inputs
 from mdfpyomo.parameters import load_parameters
 from mdfpyomo.plant import load_plant_parameters, simulate_log
@@ -103,8 +105,7 @@ def plot(data, path: Path = FIGURE) -> None:
     fig.suptitle("Step responses at t = 100 s from the operating point: deviations from "
                  "the initial steady state")
     fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -143,20 +144,22 @@ def plot_profile(path: Path = PROFILE) -> None:
     ax2.set_ylabel("X [% wet basis]")
     fig.suptitle("PDE plant, nominal steady state along the tube")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
-def main() -> None:
+def main() -> int:
     plot_profile()
     data = compare()
     table = final_deviations(data)
     (HERE / "results").mkdir(exist_ok=True)
-    table.to_csv(HERE / "results" / "responses.csv", index=False, float_format="%.4g")
+    with replacing(HERE / "results" / "responses.csv") as tmp:
+        table.to_csv(tmp, index=False, float_format="%.4g")
     plot(data)
     print(table.to_string(index=False, float_format=lambda v: f"{v:+.3f}"))
     print(f"wrote {FIGURE}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(interrupt.run(main, prog="plant_vs_model"))

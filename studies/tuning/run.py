@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 
+from mdfpyomo import interrupt
 from mdfpyomo.control.nmpc import NMPCConfig
 from mdfpyomo.estimation.mhe import MHEConfig
 from mdfpyomo.loop.metrics import window_offsets
@@ -72,4 +73,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(interrupt.run(lambda: main() or 0, prog="tuning"))
