@@ -11,6 +11,7 @@ shell's 128 + signal number.
 
 from __future__ import annotations
 
+import functools
 import os
 import signal
 import sys
@@ -56,13 +57,13 @@ def check() -> None:
         raise Interrupted(_pending[-1])
 
 
-def _exit_early(signum, frame):
-    print(f"mdfpyomo: interrupted by {signal.Signals(signum).name} while starting; "
+def _exit_early(prog, signum, frame):
+    print(f"{prog}: interrupted by {signal.Signals(signum).name} while starting; "
           f"nothing was written", file=sys.stderr, flush=True)
     os._exit(128 + signum)
 
 
-def install_early() -> None:
+def install_early(prog: str = "mdfpyomo") -> None:
     """Handlers for the start of a command, before :func:`run` takes over.
 
     While the command imports its libraries (seconds on a busy machine)
@@ -71,7 +72,7 @@ def install_early() -> None:
     import (SIGINT) or a silent death (SIGTERM).
     """
     for s in SIGNALS:
-        signal.signal(s, _exit_early)
+        signal.signal(s, functools.partial(_exit_early, prog))
 
 
 def run(func: Callable[[], int], prog: str = "mdfpyomo") -> int:

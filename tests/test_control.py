@@ -59,7 +59,10 @@ def test_nmpc_reaches_a_new_set_point_without_offset_on_its_own_model():
     # 300 s horizon)
     assert np.max(np.abs(X_f[-6:] - 11.5)) < 0.05
     assert np.max(np.abs(X_f[60:] - 11.5)) < 0.05
-    assert T_in.min() > 160.0 - 1e-6 and T_in.max() < 210.0 + 1e-6
+    # limits hold to Ipopt's guarantee: constr_viol_tol (default 1e-4) on an
+    # inequality, bound_relax_factor 1e-8 x 210 on a bound
+    IPOPT_VIOL = 1e-4
+    assert T_in.min() > 160.0 - IPOPT_VIOL and T_in.max() < 210.0 + IPOPT_VIOL
     # a wetter set point needs less heat: a smaller hot/ambient flap ratio
     # (what (14) makes T_in depend on) and a cooler T_in
     u_end = rows[-1][5]
@@ -67,7 +70,7 @@ def test_nmpc_reaches_a_new_set_point_without_offset_on_its_own_model():
     assert T_in[-1] < T_in[0] - 3.0
     # moves respect the rate limit
     a_c = np.array([OP.a_c] + [r[5]["a_c"] for r in rows])
-    assert np.max(np.abs(np.diff(a_c))) <= NMPCConfig().du_max + 1e-6
+    assert np.max(np.abs(np.diff(a_c))) <= NMPCConfig().du_max + IPOPT_VIOL
 
 
 def test_failed_nmpc_solve_applies_the_next_move_of_the_previous_plan():

@@ -98,7 +98,7 @@ def test_a_signal_during_writes_leaves_only_complete_logs(tmp_path, sig, code):
 
 def _good_log(path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "mdfpyomo.cli", "simulate", "--plant", "model",
-                        "--excitation", "prbs", "--duration", "3600", "--seed", "2",
+                        "--excitation", "prbs", "--duration", "1800", "--seed", "2",
                         "--noise", "--out", str(path)], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
 

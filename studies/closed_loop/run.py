@@ -20,13 +20,17 @@ import argparse
 import dataclasses
 from pathlib import Path
 
-import matplotlib
+from mdfpyomo import interrupt
+
+if __name__ == "__main__":
+    interrupt.install_early("closed_loop")  # a signal while importing: one line, 130 / 143
+
+import matplotlib  # noqa: E402
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
-from mdfpyomo import interrupt  # noqa: E402
 from mdfpyomo.atomic import replacing, save_figure  # noqa: E402
 from mdfpyomo.loop.outputs import METRIC_KEYS, read_run, run_complete, same_run, write_run  # noqa: E402,E501
 from mdfpyomo.loop.runner import LoopConfig, run_loop  # noqa: E402
