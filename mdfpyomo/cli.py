@@ -12,20 +12,28 @@ Options shared by the commands mean the same everywhere
 read (:mod:`mdfpyomo.paths`). A user error (bad option value, bad path,
 unknown parameter, bad CSV) prints one line ``mdfpyomo: error: ...`` and
 exits with code 2, without a traceback; a file that cannot be written
-during the run, or a missing solver, is one line with exit code 1.
+during the run, or a missing solver, is one line with exit code 1. Ctrl-C
+or SIGTERM ends a run with one line and exit code 130 / 143
+(:mod:`mdfpyomo.interrupt`).
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import dataclasses
 import io
 import sys
 from importlib import metadata
 
-from mdfpyomo.options import add_out, add_quiet, add_seed, number
-from mdfpyomo.parameters import ParameterError
-from mdfpyomo.paths import PathError, check_distinct, input_file
+from mdfpyomo import interrupt
+
+if __name__ == "__main__":  # python -m mdfpyomo.cli; the command starts in mdfpyomo.entry
+    interrupt.install_early()  # before the imports below
+
+from mdfpyomo.options import add_out, add_quiet, add_seed, number  # noqa: E402
+from mdfpyomo.parameters import ParameterError  # noqa: E402
+from mdfpyomo.paths import PathError, check_distinct, input_file  # noqa: E402
 
 DESCRIPTION = ("Stiction-aware nonlinear MPC of an MDF fibre dryer (Pyomo.DAE): simulate the "
                "dryer, fit its grey-box model to plant logs, and run MHE + NMPC in closed loop "
@@ -177,27 +185,58 @@ def _add_loop(sub) -> None:
                    help="controller model parameters")
     add_out(p, "DIR", "run folder", folder=True, files=LOOP_FILES)
     add_quiet(p)
+    p.add_argument("--fault", action="append", default=[], metavar="KIND:SIGNAL:START_S:DURATION_S",
+                   help="sensor fault (repeatable): KIND nan, frozen, spike, drift or dropout; "
+                        "SIGNAL X_f, T_in, F_in or T_out (docs/reliability.md)")
+    p.add_argument("--spike-size", type=number, default=None, metavar="SIGMAS",
+                   help="height of a spike fault, in noise deviations of the signal (default 60)")
+    p.add_argument("--drift-rate", type=number, default=None, metavar="SIGMAS_PER_MIN",
+                   help="rate of a drift fault, noise deviations per minute (default 4)")
     p.set_defaults(func=_run_loop)
 
 
 def _run_loop(args) -> int:
+    # the options are checked before the loop's imports and work
+    if args.duration is not None and args.duration < 10:
+        raise UsageError(f"--duration must be at least 10 s, got {args.duration:g}")
+    faults, sizes = _faults(args)
     from mdfpyomo.loop.outputs import write_run
     from mdfpyomo.loop.runner import LoopConfig, run_loop
     from mdfpyomo.parameters import load_parameters
 
-    if args.duration is not None and args.duration < 10:
-        raise UsageError(f"--duration must be at least 10 s, got {args.duration:g}")
     params = load_parameters(args.params)
     cfg = LoopConfig(method=args.method, scenario=args.scenario, duration=args.duration,
-                     seed=args.seed, progress=not args.quiet)
+                     seed=args.seed, progress=not args.quiet, faults=faults, fault_sizes=sizes)
     result = run_loop(cfg, params)
     out = write_run(result, args.out, title=f"{args.method}, {args.scenario}")
     m = result.metrics
     print(" ".join(f"{k}={m[k]:.4g}" if isinstance(m[k], float) else f"{k}={m[k]}"
                    for k in ("ISE", "IAE5", "IAE3", "Te95_s", "cpu_nmpc_mean_s",
                              "moves_a_c", "moves_a_f", "solver_failures")))
+    if faults:
+        fs = m["faults"]
+        print("faults " + " ".join(f"{k}={fs['detected'][k]}/{n}" for k, n in
+                                   fs["injected"].items() if n) + " (detected/injected)")
     print(f"wrote {out}/timeseries.csv, metrics.json, figure.png")
     return 0
+
+
+def _faults(args):
+    """``--fault``, ``--spike-size``, ``--drift-rate`` -> (faults, FaultSizes)."""
+    from mdfpyomo.loop.faults import FaultError, FaultSizes, parse_fault
+
+    try:
+        faults = tuple(parse_fault(text) for text in args.fault)
+    except FaultError as exc:
+        raise UsageError(str(exc)) from None
+    sizes = FaultSizes()
+    for flag, value, name in (("--spike-size", args.spike_size, "spike_sigmas"),
+                              ("--drift-rate", args.drift_rate, "drift_sigmas_per_min")):
+        if value is not None:
+            if not value > 0:
+                raise UsageError(f"{flag} must be positive, got {value:g}")
+            sizes = dataclasses.replace(sizes, **{name: value})
+    return faults, sizes
 
 
 def _add_doctor(sub) -> None:
@@ -250,6 +289,14 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    # Ctrl-C / SIGTERM anywhere in the run, error reporting included: one
+    # line, exit 130 / 143 (mdfpyomo.interrupt); Interrupted is a
+    # BaseException, so _run_command's ``except Exception`` does not see it
+    return interrupt.run(lambda: _run_command(args))
+
+
+def _run_command(args) -> int:
+    """Run the chosen command; a user error is one line (:func:`_error_exit`)."""
     quiet = getattr(args, "quiet", False)
     try:
         with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
