@@ -96,3 +96,17 @@ def test_quiet_prints_nothing_and_out_creates_missing_folders(tmp_path):
     assert r.returncode == 0, r.stderr
     assert r.stdout == "" and r.stderr == ""
     assert len(pd.read_csv(out)) == 12
+
+
+@pytest.mark.parametrize("args,says", [
+    (("--fault", "spike:X_f:700"), "--fault 'spike:X_f:700': expected KIND:SIGNAL"),
+    (("--spike-size", "inf"), "argument --spike-size: 'inf' is not a finite number"),
+    (("--drift-rate", "0"), "--drift-rate must be positive"),
+])
+def test_loop_fault_options_are_one_line_errors_before_any_work(tmp_path, args, says):
+    out = tmp_path / "run"
+    r = _run("loop", "--duration", "20", "--quiet", *args, "--out", str(out))
+    assert r.returncode == 2
+    assert r.stderr.startswith("mdfpyomo: error: ") and says in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists() or not any(out.iterdir())  # nothing written
