@@ -288,7 +288,12 @@ def _error_exit(exc: Exception, args) -> int:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        # --help, --version or a one-line usage error (_Parser.error): the
+        # code is returned like any other, so main() is callable in-process
+        return int(exc.code or 0)
     # Ctrl-C / SIGTERM anywhere in the run, error reporting included: one
     # line, exit 130 / 143 (mdfpyomo.interrupt); Interrupted is a
     # BaseException, so _run_command's ``except Exception`` does not see it
