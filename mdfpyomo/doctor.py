@@ -7,7 +7,7 @@ Core parts (the exit code is 1 when one of them fails):
 - cyipopt importable (PyPI ``cyipopt-wheels``);
 - PyNumero's ASL library, ``AmplInterface.available()``:
   ``SolverFactory('cyipopt').available()`` says True without it
-  (DESIGN.md section 6);
+  (docs/design.md section 3);
 - a tiny real solve through :func:`mdfpyomo.solver.solve`: the point of the
   unit disc nearest to (1, 2), min (x - 1)^2 + (y - 2)^2 s.t.
   x^2 + y^2 <= 1, whose optimum is (1, 2)/sqrt(5).
@@ -44,7 +44,7 @@ TIME_LIMIT = 30.0
 
 #: (label, module, PyPI name, Pyomo solver name, options) of the optional MIP solvers.
 #: SCIP's log must stay off: with it on, a captured output pipe can fill and
-#: deadlock the process (DESIGN.md section 6).
+#: deadlock the process.
 MIP_SOLVERS = (
     ("SCIP", "pyscipopt", "pyscipopt", "scip_direct",
      {"display/verblevel": 0, "limits/time": TIME_LIMIT}),
