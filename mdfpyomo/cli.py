@@ -1,32 +1,71 @@
-"""The ``mdfpyomo`` command.
+"""The ``mdfpyomo`` command: its parser, its sub-commands and its errors.
 
-Sub-commands
-------------
-``simulate``  open-loop simulation of the grey-box model (``--plant model``)
-              or of the independent PDE plant (``--plant pde``); writes a
-              plant-log CSV.
-``fit``       least-squares fit of model parameters to a plant log.
-``loop``      MHE + NMPC in closed loop against the plant; writes
-              timeseries.csv, metrics.json and figure.png.
+Sub-commands: ``simulate`` (a plant log from the grey-box model or the PDE
+plant), ``fit`` (least-squares fit of the model to a log,
+:mod:`mdfpyomo.estimation.cli`), ``loop`` (MHE + NMPC in closed loop) and
+``doctor`` (checks the installation, :mod:`mdfpyomo.doctor`). Studies live
+in ``studies/`` (``python studies/NAME/run.py``); the library never imports
+them.
 
-Studies live in ``studies/`` (``python studies/NAME/run.py``); the library
-never imports them.
-
-A user error (bad option value, unknown parameter, bad CSV) prints one line
-``mdfpyomo: error: ...`` and exits with code 2, without a traceback.
+Options shared by the commands mean the same everywhere
+(:mod:`mdfpyomo.options`); every path is checked when the command line is
+read (:mod:`mdfpyomo.paths`). A user error (bad option value, bad path,
+unknown parameter, bad CSV) prints one line ``mdfpyomo: error: ...`` and
+exits with code 2, without a traceback; a file that cannot be written
+during the run, or a missing solver, is one line with exit code 1. Ctrl-C
+or SIGTERM ends a run with one line and exit code 130 / 143
+(:mod:`mdfpyomo.interrupt`).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import dataclasses
+import io
 import sys
+from importlib import metadata
 
-from mdfpyomo.logs import LogError
-from mdfpyomo.parameters import ParameterError
+from mdfpyomo import interrupt
+
+if __name__ == "__main__":  # python -m mdfpyomo.cli; the command starts in mdfpyomo.entry
+    interrupt.install_early()  # before the imports below
+
+from mdfpyomo.options import add_out, add_quiet, add_seed, number  # noqa: E402
+from mdfpyomo.parameters import ParameterError  # noqa: E402
+from mdfpyomo.paths import PathError, check_distinct, input_file  # noqa: E402
+
+DESCRIPTION = ("Stiction-aware nonlinear MPC of an MDF fibre dryer (Pyomo.DAE): simulate the "
+               "dryer, fit its grey-box model to plant logs, and run MHE + NMPC in closed loop "
+               "against an independent plant.")
+
+EPILOG = ("Run `mdfpyomo COMMAND --help` for the options of a command (table in "
+          "docs/user-guide.md). A user error is one line `mdfpyomo: error: ...` with exit "
+          "code 2.")
+
+#: Files ``loop`` writes into its --out folder.
+LOOP_FILES = ("timeseries.csv", "metrics.json", "figure.png")
 
 
 class UsageError(ValueError):
     """A user error with a one-line message."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line ``mdfpyomo: error: ...``."""
+
+    def error(self, message):
+        command = self.prog.removeprefix("mdfpyomo").strip()
+        where = f"{command}: " if command else ""
+        self.exit(2, f"mdfpyomo: error: {where}{message} (see `{self.prog} --help`)\n")
+
+
+def package_version() -> str:
+    """The installed version of the mdfpyomo package."""
+    try:
+        return metadata.version("mdfpyomo")
+    except metadata.PackageNotFoundError:
+        return "unknown (not installed; run `bash scripts/setup.sh`)"
 
 
 def _add_simulate(sub) -> None:
@@ -34,29 +73,32 @@ def _add_simulate(sub) -> None:
     p.add_argument("--plant", choices=("model", "pde"), default="model",
                    help="the grey-box model or the independent PDE plant")
     src = p.add_mutually_exclusive_group()
-    src.add_argument("--inputs", metavar="FILE.csv",
+    src.add_argument("--inputs", metavar="FILE.csv", type=input_file("inputs table"),
                      help="inputs table: time_s, a_c_cmd, a_f_cmd[, q_f, T_amb, W_amb, T_hot, X0]")
     src.add_argument("--excitation", choices=("steps", "prbs", "none"), default="steps",
                      help="generated flap excitation (default: steps)")
-    p.add_argument("--duration", type=float, default=3600.0, metavar="SECONDS",
+    p.add_argument("--duration", type=number, default=3600.0, metavar="SECONDS",
                    help="length of a generated excitation, s (default 3600)")
-    p.add_argument("--seed", type=int, default=0, help="seed of excitation and noise")
+    add_seed(p, "the excitation, the fine moves, the noise and the PDE plant's scenario")
     p.add_argument("--disturbance-steps", action="store_true",
                    help="also step q_f, T_hot and X0 at random in a generated excitation")
-    p.add_argument("--fine-moves", type=float, default=0.0, metavar="PERCENT",
+    p.add_argument("--fine-moves", type=number, default=0.0, metavar="PERCENT",
                    help="add seeded flap moves of up to PERCENT (to show stiction; pde only)")
     p.add_argument("--noise", action="store_true", help="add seeded measurement noise")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a parameter (repeatable): a model parameter with --plant "
                         "model, a plant parameter with --plant pde, the operating point with both")
-    p.add_argument("--params", metavar="FILE.toml", help="model parameter file (default: nominal)")
+    p.add_argument("--params", metavar="FILE.toml", type=input_file("parameter file"),
+                   help="model parameter file (default: nominal)")
     p.add_argument("--plant-params", metavar="FILE.toml",
+                   type=input_file("plant parameter file"),
                    help="plant parameter file (default: data/parameters/plant.toml)")
     p.add_argument("--actuator", choices=("perfect", "sticky", "kano"), default=None,
                    help="flap actuator of the PDE plant (default sticky)")
     p.add_argument("--scenario", choices=("steps", "noise"), default=None,
                    help="disturbance scenario of the PDE plant")
-    p.add_argument("--out", required=True, metavar="LOG.csv", help="output plant log")
+    add_out(p, "LOG.csv", "plant log")
+    add_quiet(p)
     p.set_defaults(func=_run_simulate)
 
 
@@ -77,6 +119,9 @@ def _split_overrides(assignments: list[str]) -> tuple[dict, dict]:
 
 
 def _run_simulate(args) -> int:
+    check_distinct({"--out": args.out},
+                   {"--inputs": args.inputs, "--params": args.params,
+                    "--plant-params": args.plant_params})
     from mdfpyomo.excitation import make_inputs, read_inputs
     from mdfpyomo.logs import write_log
     from mdfpyomo.parameters import OperatingPoint, load_parameters, with_overrides
@@ -122,10 +167,8 @@ def _run_simulate(args) -> int:
 
 
 def _add_fit(sub) -> None:
-    try:
-        from mdfpyomo.estimation.cli import add_parser
-    except ImportError:
-        return
+    from mdfpyomo.estimation.cli import add_parser
+
     add_parser(sub)
 
 
@@ -133,55 +176,138 @@ def _add_loop(sub) -> None:
     p = sub.add_parser("loop", help="run MHE + NMPC in closed loop against the plant")
     p.add_argument("--method", choices=("perfect", "nocomp"), default="perfect",
                    help="perfect flaps, or sticky flaps without compensation")
-    p.add_argument("--scenario", choices=("steps", "noise"), default="steps")
-    p.add_argument("--duration", type=float, default=None, metavar="S",
+    p.add_argument("--scenario", choices=("steps", "noise"), default="steps",
+                   help="disturbance scenario of the plant (default: steps)")
+    p.add_argument("--duration", type=number, default=None, metavar="S",
                    help="simulated time, s (default: the scenario's 1800 s)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the noise scenario")
-    p.add_argument("--params", metavar="FIT.toml", help="controller model parameters")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    add_seed(p, "the noise scenario and the sensor noise")
+    p.add_argument("--params", metavar="FIT.toml", type=input_file("parameter file"),
+                   help="controller model parameters")
+    add_out(p, "DIR", "run folder", folder=True, files=LOOP_FILES)
+    add_quiet(p)
+    p.add_argument("--fault", action="append", default=[], metavar="KIND:SIGNAL:START_S:DURATION_S",
+                   help="sensor fault (repeatable): KIND nan, frozen, spike, drift or dropout; "
+                        "SIGNAL X_f, T_in, F_in or T_out (docs/reliability.md)")
+    p.add_argument("--spike-size", type=number, default=None, metavar="SIGMAS",
+                   help="height of a spike fault, in noise deviations of the signal (default 60)")
+    p.add_argument("--drift-rate", type=number, default=None, metavar="SIGMAS_PER_MIN",
+                   help="rate of a drift fault, noise deviations per minute (default 4)")
     p.set_defaults(func=_run_loop)
 
 
 def _run_loop(args) -> int:
+    # the options are checked before the loop's imports and work
+    if args.duration is not None and args.duration < 10:
+        raise UsageError(f"--duration must be at least 10 s, got {args.duration:g}")
+    faults, sizes = _faults(args)
     from mdfpyomo.loop.outputs import write_run
     from mdfpyomo.loop.runner import LoopConfig, run_loop
     from mdfpyomo.parameters import load_parameters
 
-    if args.duration is not None and args.duration < 10:
-        raise UsageError(f"--duration must be at least 10 s, got {args.duration:g}")
     params = load_parameters(args.params)
     cfg = LoopConfig(method=args.method, scenario=args.scenario, duration=args.duration,
-                     seed=args.seed, progress=not args.quiet)
+                     seed=args.seed, progress=not args.quiet, faults=faults, fault_sizes=sizes)
     result = run_loop(cfg, params)
     out = write_run(result, args.out, title=f"{args.method}, {args.scenario}")
     m = result.metrics
     print(" ".join(f"{k}={m[k]:.4g}" if isinstance(m[k], float) else f"{k}={m[k]}"
                    for k in ("ISE", "IAE5", "IAE3", "Te95_s", "cpu_nmpc_mean_s",
                              "moves_a_c", "moves_a_f", "solver_failures")))
+    if faults:
+        fs = m["faults"]
+        print("faults " + " ".join(f"{k}={fs['detected'][k]}/{n}" for k, n in
+                                   fs["injected"].items() if n) + " (detected/injected)")
     print(f"wrote {out}/timeseries.csv, metrics.json, figure.png")
     return 0
 
 
+def _faults(args):
+    """``--fault``, ``--spike-size``, ``--drift-rate`` -> (faults, FaultSizes)."""
+    from mdfpyomo.loop.faults import FaultError, FaultSizes, parse_fault
+
+    try:
+        faults = tuple(parse_fault(text) for text in args.fault)
+    except FaultError as exc:
+        raise UsageError(str(exc)) from None
+    sizes = FaultSizes()
+    for flag, value, name in (("--spike-size", args.spike_size, "spike_sigmas"),
+                              ("--drift-rate", args.drift_rate, "drift_sigmas_per_min")):
+        if value is not None:
+            if not value > 0:
+                raise UsageError(f"{flag} must be positive, got {value:g}")
+            sizes = dataclasses.replace(sizes, **{name: value})
+    return faults, sizes
+
+
+def _add_doctor(sub) -> None:
+    from mdfpyomo.doctor import add_parser
+
+    add_parser(sub)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of the ``mdfpyomo`` command."""
-    parser = argparse.ArgumentParser(prog="mdfpyomo", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True)
+    parser = _Parser(prog="mdfpyomo", description=DESCRIPTION, epilog=EPILOG)
+    parser.add_argument("--version", action="version",
+                        version=f"mdfpyomo {package_version()}")
+    sub = parser.add_subparsers(dest="command", required=True, title="commands",
+                                metavar="COMMAND")
     _add_simulate(sub)
     _add_fit(sub)
     _add_loop(sub)
+    _add_doctor(sub)
     return parser
+
+
+def _error_exit(exc: Exception, args) -> int:
+    """Print one line for an error the user can act on and return the exit code.
+
+    Anything else is raised again, with its traceback: it is a bug.
+    """
+    # imported here: a bad command line does not wait for pandas and Pyomo
+    from mdfpyomo.logs import LogError
+    from mdfpyomo.solver import SolverUnavailable
+
+    if isinstance(exc, (UsageError, ParameterError, LogError, PathError)):
+        print(f"mdfpyomo: error: {exc}", file=sys.stderr)
+        return 2
+    if isinstance(exc, SolverUnavailable):
+        print(f"mdfpyomo: error: {exc} (`mdfpyomo doctor` checks the set-up)", file=sys.stderr)
+        return 1
+    if isinstance(exc, OSError):
+        # an output that could not be written after all (disk full, folder removed);
+        # a failed write often does not say which file it was
+        outputs = [getattr(args, k, None) for k in ("out", "plot", "out_params")]
+        where = exc.filename or ", ".join(o for o in outputs if o)
+        print(f"mdfpyomo: error: {where}: cannot write ({exc.strerror or exc})",
+              file=sys.stderr)
+        return 1
+    raise exc
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
     try:
-        return args.func(args)
-    except (UsageError, ParameterError, LogError) as exc:
-        print(f"mdfpyomo: error: {exc}", file=sys.stderr)
-        return 2
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        # --help, --version or a one-line usage error (_Parser.error): the
+        # code is returned like any other, so main() is callable in-process
+        return int(exc.code or 0)
+    # Ctrl-C / SIGTERM anywhere in the run, error reporting included: one
+    # line, exit 130 / 143 (mdfpyomo.interrupt); Interrupted is a
+    # BaseException, so _run_command's ``except Exception`` does not see it
+    return interrupt.run(lambda: _run_command(args))
+
+
+def _run_command(args) -> int:
+    """Run the chosen command; a user error is one line (:func:`_error_exit`)."""
+    quiet = getattr(args, "quiet", False)
+    try:
+        with contextlib.redirect_stdout(io.StringIO()) if quiet else contextlib.nullcontext():
+            return args.func(args)
+    except Exception as exc:
+        return _error_exit(exc, args)
 
 
 if __name__ == "__main__":

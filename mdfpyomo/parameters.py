@@ -20,6 +20,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from mdfpyomo.atomic import write_text
+
 
 #: The repository's data/ folder.
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
@@ -211,6 +213,8 @@ def read_toml(path: Path, error=None, what: str = "parameter file") -> dict:
         raise error(f"{path}: no such {what}") from None
     except tomllib.TOMLDecodeError as exc:
         raise error(f"{path}: not valid TOML ({exc})") from None
+    except UnicodeDecodeError:
+        raise error(f"{path}: not valid TOML (not UTF-8 text)") from None
 
 
 
@@ -233,17 +237,17 @@ def with_overrides(params: Parameters, overrides: dict[str, float]) -> Parameter
     return Parameters(dryer=dryer, operating=operating)
 
 
-def parse_assignment(text: str) -> tuple[str, float]:
-    """Parse ``NAME=VALUE`` as given to ``--set``; checks name and value."""
+def parse_assignment(text: str, option: str = "--set") -> tuple[str, float]:
+    """Parse ``NAME=VALUE`` as given to ``option``; checks name and value."""
     if "=" not in text:
-        raise ParameterError(f"--set {text!r}: expected NAME=VALUE")
+        raise ParameterError(f"{option} {text!r}: expected NAME=VALUE")
     name, _, value = text.partition("=")
     name = name.strip()
     for cls in _GROUPS.values():
         if name in field_names(cls):
             return name, check_value(cls, name, value.strip())
     raise ParameterError(
-        f"--set {text!r}: unknown parameter {name!r}; known: {', '.join(parameter_names())}")
+        f"{option} {text!r}: unknown parameter {name!r}; known: {', '.join(parameter_names())}")
 
 
 def write_parameters_toml(values: dict[str, float], path: str | Path,
@@ -265,4 +269,4 @@ def write_parameters_toml(values: dict[str, float], path: str | Path,
     unknown = set(values) - set(parameter_names())
     if unknown:
         raise ParameterError(f"unknown parameter {sorted(unknown)[0]!r}")
-    Path(path).write_text("\n".join(lines) + "\n")
+    write_text(path, "\n".join(lines) + "\n")

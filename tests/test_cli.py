@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from mdfpyomo.logs import LOG_COLUMNS
+from mdfpyomo.parameters import load_parameters
 
 
 def _run(*args):
@@ -24,8 +25,10 @@ def test_simulate_model_writes_schema_and_set_changes_output(tmp_path):
     a, b = pd.read_csv(base), pd.read_csv(low)
     assert list(a.columns[:len(LOG_COLUMNS)]) == list(LOG_COLUMNS)
     assert len(a) == 60
-    # (13): F_in is proportional to K_f (nominal 72 kg/s)
-    assert (b["F_in"] / a["F_in"]).to_numpy() == pytest.approx(44 / 72.0, rel=1e-6)
+    # (13): F_in is proportional to K_f; two Ipopt solves (tol 1e-8) written
+    # with 10 significant digits: the ratio holds to ~1e-8, rel=1e-6 is margin
+    K_f = load_parameters().dryer.K_f
+    assert (b["F_in"] / a["F_in"]).to_numpy() == pytest.approx(44 / K_f, rel=1e-6)
     # less air at the same split: less heat, wetter fibre at the end
     assert b["X_f"].iloc[-1] > a["X_f"].iloc[-1]
 
@@ -60,3 +63,50 @@ def test_bad_inputs_file_is_one_line(tmp_path):
     assert r.returncode == 2
     assert "row 3" in r.stderr and "a_c_cmd" in r.stderr and str(f) in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_version_is_the_package_version():
+    from importlib import metadata
+
+    r = _run("--version")
+    assert r.returncode == 0
+    assert r.stdout.strip() == f"mdfpyomo {metadata.version('mdfpyomo')}"
+
+
+def test_top_level_help_says_what_it_does_and_lists_each_command():
+    r = _run("--help")
+    assert r.returncode == 0
+    assert "MPC of an MDF fibre dryer" in r.stdout and "``" not in r.stdout
+    listed = r.stdout.split("commands:")[1]
+    for command in ("simulate", "fit", "loop", "doctor"):
+        assert f"\n    {command}  " in listed, command
+
+
+def test_fit_help_names_the_default_and_estimable_parameters():
+    from mdfpyomo.estimation.cli import PARAMS_HELP
+    from mdfpyomo.estimation.fit import DEFAULT_PARAMS, ESTIMABLE
+
+    assert f"default: {' '.join(DEFAULT_PARAMS)};" in PARAMS_HELP
+    assert f"estimable: {', '.join(ESTIMABLE)})" in PARAMS_HELP
+
+
+def test_quiet_prints_nothing_and_out_creates_missing_folders(tmp_path):
+    out = tmp_path / "a" / "b" / "log.csv"
+    r = _run("simulate", "--duration", "60", "--quiet", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert r.stdout == "" and r.stderr == ""
+    assert len(pd.read_csv(out)) == 12
+
+
+@pytest.mark.parametrize("args,says", [
+    (("--fault", "spike:X_f:700"), "--fault 'spike:X_f:700': expected KIND:SIGNAL"),
+    (("--spike-size", "inf"), "argument --spike-size: 'inf' is not a finite number"),
+    (("--drift-rate", "0"), "--drift-rate must be positive"),
+])
+def test_loop_fault_options_are_one_line_errors_before_any_work(tmp_path, args, says):
+    out = tmp_path / "run"
+    r = _run("loop", "--duration", "20", "--quiet", *args, "--out", str(out))
+    assert r.returncode == 2
+    assert r.stderr.startswith("mdfpyomo: error: ") and says in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not out.exists() or not any(out.iterdir())  # nothing written
