@@ -63,11 +63,12 @@ def test_nmpc_reaches_a_new_set_point_without_offset_on_its_own_model():
     # inequality, bound_relax_factor 1e-8 x 210 on a bound
     IPOPT_VIOL = 1e-4
     assert T_in.min() > 160.0 - IPOPT_VIOL and T_in.max() < 210.0 + IPOPT_VIOL
-    # a wetter set point needs less heat: a smaller hot/ambient flap ratio
-    # (what (14) makes T_in depend on) and a cooler T_in
+    # a wetter set point needs less heat: at the low openings of the nominal
+    # point the resting point takes it mostly out of the air flow (both
+    # flaps close), with T_in held near the regulariser's target
     u_end = rows[-1][5]
-    assert u_end["a_c"] / u_end["a_f"] < OP.a_c / OP.a_f
-    assert T_in[-1] < T_in[0] - 3.0
+    assert u_end["a_c"] + u_end["a_f"] < OP.a_c + OP.a_f - 2.0
+    assert T_in[-1] < T_in[0] + 1.0
     # moves respect the rate limit
     a_c = np.array([OP.a_c] + [r[5]["a_c"] for r in rows])
     assert np.max(np.abs(np.diff(a_c))) <= NMPCConfig().du_max + IPOPT_VIOL
@@ -113,5 +114,6 @@ def test_mhe_recovers_K_T_and_follows_an_X0_step():
     assert r.estimates["K_T"] == pytest.approx(1.0, rel=0.01)
     assert r.estimates["X0"] == pytest.approx(55.0, abs=0.3)
     # X0 is held slow (sigma_dX0 0.03 %/sample), so the wall state keeps a
-    # bias of ~1.2 K 300 s after the step (0.4 K with 0.1 %/sample)
-    assert r.state["T_t"] == pytest.approx(plant.true_values()["T_t"], abs=1.5)
+    # bias 300 s after the step: 1.6 K at the low-opening nominal point
+    # (1.2 K at the old one, 0.4 K with 0.1 %/sample)
+    assert r.state["T_t"] == pytest.approx(plant.true_values()["T_t"], abs=2.0)

@@ -18,9 +18,7 @@ SUFFIXES = {".py", ".md", ".toml", ".sh", ""}
 #: the time of writing (issue 12: the model and NMPC modules; the new
 #: operating point: closed-loop.md, plant.md, step_feasibility).  Each entry
 #: is to be removed when its reference is pointed at docs/design.md.
-PENDING = {"mdfpyomo/model/dryer.py", "mdfpyomo/control/kept_nlp.py",
-           "mdfpyomo/control/nmpc.py", "studies/step_feasibility/run.py",
-           "docs/closed-loop.md", "docs/plant.md"}
+PENDING: set[str] = set()
 
 
 def _files():

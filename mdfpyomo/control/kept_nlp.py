@@ -1,7 +1,7 @@
 """One PyNumero NLP kept for the life of a controller, re-solved with new numbers.
 
 Mutable Params are written into the NL file as constants, so changing one
-forces a new NL file and a new NLP (DESIGN.md section 7).  Here the numbers
+forces a new NL file and a new NLP (docs/design.md section 4).  Here the numbers
 that change between solves (initial state, disturbances, set points,
 previous inputs, estimated parameters) are *Vars* that the NLP sees as
 variables whose lower and upper bounds are equal; Ipopt's default

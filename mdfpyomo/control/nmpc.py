@@ -96,8 +96,8 @@ class NMPCConfig:
     H: int = 60
     H_c: int = 10
     w_X: float = 1.0
-    w_T: float = 3e-3
-    w_u: float = 0.3
+    w_T: float = 3e-2
+    w_u: float = 3.0
     w_sp: float = 200.0
     w_Tref: float = 1e-2
     T_in_ref: float = 180.0

@@ -256,7 +256,7 @@ class MHE:
         t1 = m.time.at(3)  # the end of the window's first sample
         t_end = m.time.last()
         if stats.success:
-            self._estimate = {o: getattr(d, o)[t_end].value for o in OUTPUTS}
+            self._estimate = {o: pyo.value(getattr(d, o)[t_end]) for o in OUTPUTS}
             for t in m.time:
                 self._X.set(t_start + t, d.X[t].value)
             # drop what no later window can need

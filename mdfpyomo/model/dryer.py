@@ -24,7 +24,7 @@ Mixing chamber: explicit, Pyomo Expressions (no NLP variables)
                              (F_in cancels), T_in from the inverse of (6)
                              (``properties.temperature``)
 
-Drying tube (wet basis, DESIGN.md section 4)
+Drying tube (wet basis, docs/design.md section 1)
 
 - ``F_out`` (7), Expression: F_out = F_in + E
 - ``tube_water_eqn`` (7):    q x0 = E + (q - E) x
