@@ -68,7 +68,7 @@ def test_nmpc_reaches_a_new_set_point_without_offset_on_its_own_model():
     # flaps close), with T_in held near the regulariser's target
     u_end = rows[-1][5]
     assert u_end["a_c"] + u_end["a_f"] < OP.a_c + OP.a_f - 2.0
-    assert T_in[-1] < T_in[0] + 1.0
+    assert abs(T_in[-1] - NMPCConfig().T_in_ref) < 5.0
     # moves respect the rate limit
     a_c = np.array([OP.a_c] + [r[5]["a_c"] for r in rows])
     assert np.max(np.abs(np.diff(a_c))) <= NMPCConfig().du_max + IPOPT_VIOL
