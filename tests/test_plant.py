@@ -364,6 +364,7 @@ def test_fine_moves_are_seeded_bounded_and_make_sticky_flaps_stick():
     assert (stuck > 1e-12).any() and stuck.max() <= P.actuators.f_s + 1e-12
 
 
+@pytest.mark.slow  # ~2.5 min: some 60 plant steady states at rtol 1e-9
 def test_rest_flaps_put_the_plant_at_rest_at_the_set_point():
     from mdfpyomo.control.nmpc import NMPCConfig
 

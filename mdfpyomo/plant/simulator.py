@@ -207,8 +207,11 @@ class Plant:
             rhs = np.concatenate([-A.T @ W @ r, [X_f - y[0]]])
             dx = np.linalg.solve(K, rhs)[:2]
             step = min(1.0, 3.0 / max(np.max(np.abs(dx)), 1e-12))  # at most 3 % a move
-            x = np.clip(x + step * dx, lo, hi)
-            if np.max(np.abs(step * dx)) < 1e-4:
+            x_new = np.clip(x + step * dx, lo, hi)
+            # converged, or pinned at the travel limits (X_f out of reach)
+            done = np.max(np.abs(x_new - x)) < 1e-4
+            x = x_new
+            if done:
                 break
         miss = state(x)[0] - X_f
         if abs(miss) > 1e-3:
