@@ -113,7 +113,7 @@ def test_mhe_recovers_K_T_and_follows_an_X0_step():
         y = plant.step(pos, {**DIST, "X0": X0})
     assert r.estimates["K_T"] == pytest.approx(1.0, rel=0.01)
     assert r.estimates["X0"] == pytest.approx(55.0, abs=0.3)
-    # X0 is held slow (sigma_dX0 0.03 %/sample), so the wall state keeps a
-    # bias 300 s after the step: 1.6 K at the low-opening nominal point
-    # (1.2 K at the old one, 0.4 K with 0.1 %/sample)
+    # X0 and the wall share the slow part of the response, so the wall state
+    # can keep a bias of a kelvin or two 300 s after the step (1.6 K measured
+    # with sigma_dX0 0.03 %/sample at the low-opening nominal point)
     assert r.state["T_t"] == pytest.approx(plant.true_values()["T_t"], abs=2.0)

@@ -97,7 +97,7 @@ class NMPCConfig:
     H_c: int = 10
     w_X: float = 1.0
     w_T: float = 3e-2
-    w_u: float = 3.0
+    w_u: float = 0.5
     w_sp: float = 200.0
     w_Tref: float = 1e-2
     T_in_ref: float = 180.0

@@ -74,7 +74,7 @@ class MHEConfig:
     sigma_X_f: float = 0.2
     sigma_theta: tuple = (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003))
     sigma_X0: float = 0.1
-    sigma_dX0: float = 0.03
+    sigma_dX0: float = 0.2
     max_cpu_time: float = 4.0
     X0_per_sample: bool = True
     screen: ScreenConfig = ScreenConfig()

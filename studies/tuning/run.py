@@ -21,8 +21,8 @@ from mdfpyomo.loop.metrics import window_offsets
 from mdfpyomo.loop.runner import LoopConfig, run_loop
 from mdfpyomo.parameters import DATA_DIR, load_parameters
 
-#: The current defaults of NMPCConfig and MHEConfig (second retune: X0 held
-#: slower in the MHE, a larger Delta-u and T_in weight).
+#: The current defaults of NMPCConfig and MHEConfig (third retune, at the
+#: re-based point with tau fitted: docs/closed-loop.md "Re-tuning").
 RECOMMENDED = {"nmpc": {}, "mhe": {}}
 
 #: The defaults after the first retune (flap-sum target 110 %, w_sum 1e-2).
