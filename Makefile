@@ -3,7 +3,7 @@
 # check it (`mdfpyomo doctor`: a broken set-up stops here, naming the fix).
 PY := .venv/bin/python
 
-.PHONY: setup doctor demo test test-slow open-loop bench clean
+.PHONY: setup doctor demo test test-slow open-loop table1 table2 bench clean
 
 setup:
 	@bash scripts/setup.sh
@@ -22,6 +22,14 @@ test-slow: setup
 
 open-loop: setup
 	$(PY) studies/open_loop/run.py --out results/open_loop
+
+# the paper's Tables I and II (docs/compensation.md); WORKERS processes
+WORKERS ?= 2
+table1: doctor
+	.venv/bin/mdfpyomo study table1 --out results/table1 --workers $(WORKERS)
+
+table2: doctor
+	.venv/bin/mdfpyomo study table2 --out results/table2 --seeds 5 --workers $(WORKERS)
 
 bench: setup
 	$(PY) benchmarks/model_build.py

@@ -2,10 +2,11 @@
 
 Sub-commands: ``simulate`` (a plant log from the grey-box model or the PDE
 plant), ``fit`` (least-squares fit of the model to a log,
-:mod:`mdfpyomo.estimation.cli`), ``loop`` (MHE + NMPC in closed loop) and
-``doctor`` (checks the installation, :mod:`mdfpyomo.doctor`). Studies live
-in ``studies/`` (``python studies/NAME/run.py``); the library never imports
-them.
+:mod:`mdfpyomo.estimation.cli`), ``loop`` (MHE + NMPC in closed loop, with
+a stiction compensation method), ``study`` (the paper's Tables I and II
+through dask, :mod:`mdfpyomo.loop.tables`) and ``doctor`` (checks the
+installation, :mod:`mdfpyomo.doctor`). Other studies live in ``studies/``
+(``python studies/NAME/run.py``); the library never imports them.
 
 Options shared by the commands mean the same everywhere
 (:mod:`mdfpyomo.options`); every path is checked when the command line is
@@ -25,6 +26,7 @@ import dataclasses
 import io
 import sys
 from importlib import metadata
+from pathlib import Path
 
 from mdfpyomo import interrupt
 
@@ -45,6 +47,9 @@ EPILOG = ("Run `mdfpyomo COMMAND --help` for the options of a command (table in 
 
 #: Files ``loop`` writes into its --out folder.
 LOOP_FILES = ("timeseries.csv", "metrics.json", "figure.png")
+#: ``loop --method`` (mdfpyomo.loop.runner.METHODS, kept here so that a bad
+#: command line does not wait for Pyomo; a test checks they agree).
+LOOP_METHODS = ("perfect", "nocomp", "ext-windup", "mpc-windup", "db-penalty")
 
 
 class UsageError(ValueError):
@@ -174,8 +179,12 @@ def _add_fit(sub) -> None:
 
 def _add_loop(sub) -> None:
     p = sub.add_parser("loop", help="run MHE + NMPC in closed loop against the plant")
-    p.add_argument("--method", choices=("perfect", "nocomp"), default="perfect",
-                   help="perfect flaps, or sticky flaps without compensation")
+    p.add_argument("--method", choices=LOOP_METHODS, default="perfect",
+                   help="perfect flaps; or sticky flaps without compensation (nocomp), with the "
+                        "windup compensator (18) (ext-windup), the MPC-aware windup (19)-(21) "
+                        "(mpc-windup) or the deadband penalty (22)-(24) (db-penalty) "
+                        "(docs/compensation.md)")
+    _add_compensation_options(p)
     p.add_argument("--scenario", choices=("steps", "noise"), default="steps",
                    help="disturbance scenario of the plant (default: steps)")
     p.add_argument("--duration", type=number, default=None, metavar="S",
@@ -205,8 +214,10 @@ def _run_loop(args) -> int:
     from mdfpyomo.parameters import load_parameters
 
     params = load_parameters(args.params)
+    comp = _compensation(args)
     cfg = LoopConfig(method=args.method, scenario=args.scenario, duration=args.duration,
-                     seed=args.seed, progress=not args.quiet, faults=faults, fault_sizes=sizes)
+                     seed=args.seed, progress=not args.quiet, faults=faults, fault_sizes=sizes,
+                     compensation=comp)
     result = run_loop(cfg, params)
     out = write_run(result, args.out, title=f"{args.method}, {args.scenario}")
     m = result.metrics
@@ -219,6 +230,28 @@ def _run_loop(args) -> int:
                                    fs["injected"].items() if n) + " (detected/injected)")
     print(f"wrote {out}/timeseries.csv, metrics.json, figure.png")
     return 0
+
+
+def _add_compensation_options(p) -> None:
+    p.add_argument("--compensation", metavar="FILE.toml", type=input_file("compensation file"),
+                   help="settings of the compensators, table [compensation] (default: "
+                        "data/parameters/compensation.toml)")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a compensation setting (repeatable): K, tau, reset_tol, mu, "
+                        "tau1, tau2, eps")
+
+
+def _compensation(args):
+    """``--compensation`` and ``--set`` -> CompensationConfig (its method is the loop's)."""
+    from mdfpyomo.stiction.settings import load_compensation
+
+    overrides = {}
+    for text in args.set:
+        name, sep, value = text.partition("=")
+        if not sep or not name.strip():
+            raise ParameterError(f"--set {text!r}: expected NAME=VALUE")
+        overrides[name.strip()] = value.strip()
+    return load_compensation(args.compensation, overrides)
 
 
 def _faults(args):
@@ -239,6 +272,54 @@ def _faults(args):
     return faults, sizes
 
 
+def _add_study(sub) -> None:
+    p = sub.add_parser("study", help="the paper's Table I (step test) or Table II (noise test)",
+                       description="Run every method of a table as independent closed loops "
+                                   "through dask.distributed and write table.csv, table.md "
+                                   "(beside the paper's values), figure.png and one folder "
+                                   "per run (docs/compensation.md).")
+    p.add_argument("table", choices=("table1", "table2"),
+                   help="table1: step test, 5 methods; table2: noise test, 4 methods x seeds")
+    p.add_argument("--seeds", type=int, default=5, metavar="N",
+                   help="noise seeds of table2, 0..N-1 (default 5; table1 has no noise)")
+    p.add_argument("--duration", type=number, default=None, metavar="S",
+                   help="simulated time per run, s (default: the scenario's 1800 s)")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="processes of the local dask cluster (default: min(runs, CPUs)); "
+                        "0 runs everything in this process")
+    p.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="address of an existing dask scheduler, e.g. tcp://host:8786 "
+                        "(instead of a local cluster)")
+    p.add_argument("--params", metavar="FIT.toml", type=input_file("parameter file"),
+                   help="controller model parameters (default: data/parameters/fitted_pde.toml)")
+    _add_compensation_options(p)
+    add_out(p, "DIR", "study folder", folder=True,
+            files=("table.csv", "table.md", "figure.png", "study.json"))
+    add_quiet(p)
+    p.set_defaults(func=_run_study)
+
+
+def _run_study(args) -> int:
+    if args.duration is not None and args.duration < 10:
+        raise UsageError(f"--duration must be at least 10 s, got {args.duration:g}")
+    if args.seeds < 1:
+        raise UsageError(f"--seeds must be at least 1, got {args.seeds}")
+    if args.workers is not None and args.workers < 0:
+        raise UsageError(f"--workers must be 0 or more, got {args.workers}")
+    comp = _compensation(args)
+    from mdfpyomo.loop.tables import run_table
+    from mdfpyomo.parameters import DATA_DIR
+
+    params = args.params or DATA_DIR / "parameters" / "fitted_pde.toml"
+    s = run_table(args.table, args.out, params, comp, seeds=args.seeds, duration=args.duration,
+                  workers=args.workers, scheduler=args.scheduler,
+                  progress=lambda line: print(line, flush=True))
+    print(Path(args.out, "table.md").read_text())
+    print(f"wrote {args.out}/table.csv, table.md, figure.png, study.json; wall time "
+          f"{s['wall_s']:.0f} s on {s['workers'] or 1} worker(s) ({s['where']})")
+    return 0
+
+
 def _add_doctor(sub) -> None:
     from mdfpyomo.doctor import add_parser
 
@@ -255,6 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_simulate(sub)
     _add_fit(sub)
     _add_loop(sub)
+    _add_study(sub)
     _add_doctor(sub)
     return parser
 

@@ -78,7 +78,7 @@ def test_top_level_help_says_what_it_does_and_lists_each_command():
     assert r.returncode == 0
     assert "MPC of an MDF fibre dryer" in r.stdout and "``" not in r.stdout
     listed = r.stdout.split("commands:")[1]
-    for command in ("simulate", "fit", "loop", "doctor"):
+    for command in ("simulate", "fit", "loop", "study", "doctor"):
         assert f"\n    {command}  " in listed, command
 
 

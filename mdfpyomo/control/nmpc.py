@@ -11,7 +11,7 @@ Problem (17), with sample points t_j = t0 + 5 j, moves k = 0..H_c-1::
          160 - s_lo(t_j) <= T_in(t_j) <= 210 + s_hi(t_j),  s >= 0,  j >= 1
          160 <= T_ins <= 210,   5 <= u(k), u_s <= 100
          -5 <= du(k) <= 5  (the paper's du^2 <= 5^2), du(k) = u(k) - u(k-1),
-         u(-1) = the last command, and also for the move u_s - u(H_c - 1)
+         u(-1) = the last move u(0), and also for the move u_s - u(H_c - 1)
          u(k) = u_s for k >= H_c
 
 - The L1 offset cost is smooth with two slacks: X_fs - X_fR = s_pos - s_neg.
@@ -29,9 +29,12 @@ Problem (17), with sample points t_j = t0 + 5 j, moves k = 0..H_c-1::
   stops the flaps drifting open along the flat part of (13) when T_in_ref
   cannot be reached.  The same for every compared method.
 - The dryer's flap Vars ``a_c[t]``, ``a_f[t]`` are the positions that reach
-  the plant, linked to the decisions by ``applied_eqn``; a compensation
-  method replaces :meth:`NMPC._applied` (windup: chi of (19)-(21)) or adds a
-  cost (deadband penalty (22)-(24)) through :meth:`NMPC._extra_costs`.
+  the plant, linked to the decisions by ``applied_eqn``.  The compensation
+  of ``NMPCConfig.compensation`` (:mod:`mdfpyomo.stiction`) changes that
+  link (``mpc-windup``: chi of (19)-(20) in :meth:`NMPC._applied`, with
+  u_0, chi_0 held like the other changing numbers and updated by (21)
+  after each execution) or adds a cost (``db-penalty``: J_p of (22)-(23)
+  in :meth:`NMPC._extra_costs`); ``none`` is problem (17) as above.
   Once the problem is built, the applied expression is substituted for the
   flap Vars everywhere and ``applied_eqn`` is deactivated
   (:func:`mdfpyomo.model.elimination.substitute`): the same problem with
@@ -60,6 +63,9 @@ from mdfpyomo.model.elimination import substitute
 from mdfpyomo.model.initialization import apply_values
 from mdfpyomo.model.steady_state import build_steady_state, solve_steady_state, steady_values
 from mdfpyomo.parameters import Parameters, with_overrides
+from mdfpyomo.stiction.deadband import build_deadband_penalty
+from mdfpyomo.stiction.settings import CompensationConfig
+from mdfpyomo.stiction.windup import build_mpc_windup, chi_value, eta_value, windup_update
 
 FLAPS = ("a_c", "a_f")
 #: Parameters the MHE estimates and the NMPC takes as given.
@@ -91,6 +97,9 @@ class NMPCConfig:
     f_s : stiction band used by the warm start (26), %.
     max_cpu_time : Ipopt's limit per solve, s (the deadline).
     ipopt : extra Ipopt options.
+    compensation : the stiction compensation inside the NMPC (none,
+        mpc-windup or db-penalty) and its settings; ``f_s`` above is the
+        band it assumes.
     """
 
     H: int = 60
@@ -115,6 +124,7 @@ class NMPCConfig:
     ipopt: dict = field(default_factory=lambda: {
         "tol": 1e-6, "acceptable_tol": 1e-4, "max_iter": 200, "print_level": 0,
         "mu_strategy": "adaptive", "sb": "yes"})
+    compensation: CompensationConfig = field(default_factory=CompensationConfig)
 
 
 @dataclass(frozen=True)
@@ -128,6 +138,7 @@ class NMPCResult:
     plan: np.ndarray   # (H_c, 2) planned moves, %
     stats: SolveStats
     success: bool
+    decision: dict | None = None  # u(0) before a compensation (== u without one), %
 
 
 class NMPC:
@@ -151,6 +162,7 @@ class NMPC:
         self._index_maps()
         self._initialised = False
         self._last_plan = None
+        self._windup_state = None  # {"u0": {flap: %}, "chi0": {flap: %}} of (21)
 
     # ------------------------------------------------------------------ build
     def _build(self):
@@ -168,9 +180,12 @@ class NMPC:
         m.u = pyo.Var(m.flaps, m.moves, bounds=(cfg.u_min, cfg.u_max), units=u.percent,
                       initialize=50.0, doc="controller decisions u(k), %")
         m.u_prev = pyo.Var(m.flaps, units=u.percent, initialize=50.0,
-                           doc="the last command sent, %")
+                           doc="the last move u(0) (before any compensation), %")
         m.X_fR = pyo.Var(units=u.percent, initialize=self.params.operating.X_fR,
                          doc="set point of X_f, %")
+        m.comp = pyo.Block(doc="stiction compensation (mdfpyomo.stiction)")
+        if self._method == "mpc-windup":
+            build_mpc_windup(m.comp, m.flaps, m.moves, m.u, cfg.f_s, cfg.compensation.windup)
         for i in FLAPS:
             getattr(ss, i)[0].unfix()
             getattr(ss, i)[0].setlb(cfg.u_min)
@@ -236,13 +251,22 @@ class NMPC:
                        for i in FLAPS for t in later])
         return m
 
+    @property
+    def _method(self) -> str:
+        return self.cfg.compensation.method
+
     def _applied(self, m, i, k):
-        """Expression of the position of flap ``i`` during sample ``k`` (no compensation)."""
-        return m.u[i, k] if k < self.cfg.H_c else getattr(m.ss, i)[0]
+        """Expression of the position of flap ``i`` during sample ``k``: u, or chi (20)."""
+        if k >= self.cfg.H_c:
+            return getattr(m.ss, i)[0]
+        return m.comp.chi[i, k] if self._method == "mpc-windup" else m.u[i, k]
 
     def _extra_costs(self, m):
-        """Additional cost terms of a compensation method (none here)."""
-        return 0.0
+        """Additional cost terms of a compensation method: J_p (22) for db-penalty."""
+        if self._method != "db-penalty":
+            return 0.0
+        return build_deadband_penalty(m.comp, m.flaps, m.moves, m.du, self.cfg.w_u,
+                                      self.cfg.f_s, self.cfg.compensation.deadband)
 
     def _parameter_vars(self):
         """Every Var whose value the loop sets before a solve."""
@@ -253,6 +277,8 @@ class NMPC:
         out += [d.X_hist[t] for t in m.time if t < t0 + d.t_d - 1e-6]
         for name in DISTURBANCES:
             out += [getattr(d, name)[t] for t in m.time]
+        if self._method == "mpc-windup":
+            out += [getattr(m.comp, n)[i] for n in ("u0", "chi0", "eta") for i in FLAPS]
         return out
 
     def _index_maps(self):
@@ -276,6 +302,10 @@ class NMPC:
         self._idx["X_hist"] = kept.primal_indices([d.X_hist[t] for t in self._hist_times])
         for name in DISTURBANCES:
             self._idx[name] = kept.primal_indices([getattr(d, name)[t] for t in m.time])
+        if self._method == "mpc-windup":
+            self._idx["u0"] = kept.primal_indices([m.comp.u0[i] for i in FLAPS])
+            self._idx["chi0"] = kept.primal_indices([m.comp.chi0[i] for i in FLAPS])
+            self._idx["eta"] = kept.primal_indices([m.comp.eta[i] for i in FLAPS])
         # warm start: the previous optimum one sample ahead
         self._shift = time_shift_map(kept, m.time, time_indexed_vars(d, m.time) + [m.s_lo, m.s_hi])
 
@@ -305,7 +335,8 @@ class NMPC:
         X_history : X (%) at the times t - t_d of the horizon's first 25 s,
             i.e. at ``self.history_offsets()`` s before now (oldest first).
         positions : current flap positions, %.
-        u_prev : the last command sent, %.
+        u_prev : the NMPC's last move u(0), before any compensation (the
+            ``decision`` of the last result), %.
         disturbances : q_f (t/h), T_amb, W_amb, T_hot.
         estimates : X0 (%), gamma1, K_f (kg/s), K_T.
         X_fR : set point, %.
@@ -333,12 +364,20 @@ class NMPC:
         for name in ("q_f", "T_amb", "W_amb", "T_hot"):
             x[ix[name]] = disturbances[name]
         x[ix["X0"]] = estimates["X0"]
+        if self._method == "mpc-windup":
+            if self._windup_state is None:  # at rest: the flap at the last command
+                self._windup_state = {"u0": dict(u_prev), "chi0": dict(positions)}
+            x[ix["u0"]] = [self._windup_state["u0"][i] for i in FLAPS]
+            x[ix["chi0"]] = [self._windup_state["chi0"][i] for i in FLAPS]
+            x[ix["eta"]] = [eta_value(x[ix["u0"][j]], x[ix["chi0"][j]], self.cfg.f_s,
+                                      self.cfg.compensation.windup) for j in range(len(FLAPS))]
         stats = self.kept.solve(x)
         m = self.m
         if stats.success:
             plan = np.array([[m.u[i, k].value for i in FLAPS] for k in m.moves])
             self._last_plan = plan
-            return NMPCResult(u={i: float(plan[0, j]) for j, i in enumerate(FLAPS)},
+            decision = {i: float(plan[0, j]) for j, i in enumerate(FLAPS)}
+            return NMPCResult(u=self._send(decision), decision=decision,
                               u_s={i: float(getattr(m.ss, i)[0].value) for i in FLAPS},
                               X_fs=float(m.ss.X_f[0].value), T_ins=float(pyo.value(m.ss.T_in[0])),
                               plan=plan, stats=stats, success=True)
@@ -349,9 +388,21 @@ class NMPC:
         else:
             move = np.array([u_prev[i] for i in FLAPS])
         self.kept.forget_duals()
-        return NMPCResult(u={i: float(move[j]) for j, i in enumerate(FLAPS)},
+        decision = {i: float(move[j]) for j, i in enumerate(FLAPS)}
+        return NMPCResult(u=self._send(decision), decision=decision,
                           u_s={i: float("nan") for i in FLAPS}, X_fs=float("nan"),
                           T_ins=float("nan"), plan=self._last_plan, stats=stats, success=False)
+
+    def _send(self, decision: dict) -> dict:
+        """The command for the first move: chi (20) and the update (21), or the decision."""
+        if self._method != "mpc-windup":
+            return dict(decision)
+        wc, st, out = self.cfg.compensation.windup, self._windup_state, {}
+        for i in FLAPS:
+            chi = chi_value(decision[i], st["u0"][i], st["chi0"][i], self.cfg.f_s, wc)
+            out[i] = min(max(chi, self.cfg.u_min), self.cfg.u_max)
+            st["u0"][i], st["chi0"][i] = windup_update(out[i], st["chi0"][i], self.cfg.f_s, wc)
+        return out
 
     def history_offsets(self) -> np.ndarray:
         """Seconds before now at which :meth:`solve` wants X for ``X_history``."""

@@ -16,8 +16,13 @@ move of its previous plan (or holds the last command), a failed MHE keeps
 its previous estimates; both are logged and counted.  The time series holds
 the log schema's columns plus every controller signal and timing.
 
-Methods: ``perfect`` (the plant's flaps are perfect) and ``nocomp`` (the
-plant's flaps stick, model (1); the controller does not know it).
+Methods (docs/compensation.md): ``perfect`` (the plant's flaps are
+perfect); with the sticky flaps of model (1): ``nocomp`` (the controller
+does not know it), ``ext-windup`` (the compensator (18) between the NMPC
+and the flaps, the NMPC unaware), ``mpc-windup`` (the NMPC carries (19)-(21)
+and sends chi) and ``db-penalty`` (the NMPC's cost carries (22)-(24)).
+The columns ``u_a_c``, ``u_a_f`` hold the NMPC's decision u(0); ``a_c_cmd``,
+``a_f_cmd`` what reached the actuator (they differ for the windups).
 
 Sensor faults (``LoopConfig.faults``, :mod:`mdfpyomo.loop.faults`) act on
 the measurements between the plant and the MHE; the time series records
@@ -29,6 +34,7 @@ empty), and the metrics count faults injected and detected by kind.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import sys
 import time
@@ -46,11 +52,17 @@ from mdfpyomo.parameters import OperatingPoint, Parameters, load_parameters
 from mdfpyomo.plant.disturbances import scenario_table
 from mdfpyomo.plant.parameters import PlantParameters, load_plant_parameters
 from mdfpyomo.plant.simulator import Plant
+from mdfpyomo.stiction.settings import CompensationConfig
+from mdfpyomo.stiction.windup import ExternalWindup
 
 log = logging.getLogger("mdfpyomo.loop")
 
 #: Methods of this runner and the plant actuator each one uses.
-METHODS = {"perfect": "perfect", "nocomp": "sticky"}
+METHODS = {"perfect": "perfect", "nocomp": "sticky", "ext-windup": "sticky",
+           "mpc-windup": "sticky", "db-penalty": "sticky"}
+#: The compensation inside the NMPC of each method.
+NMPC_COMPENSATION = {"perfect": "none", "nocomp": "none", "ext-windup": "none",
+                     "mpc-windup": "mpc-windup", "db-penalty": "db-penalty"}
 MEASURED = ("q_f", "T_amb", "W_amb", "T_hot")
 
 
@@ -60,7 +72,7 @@ class LoopConfig:
 
     Attributes
     ----------
-    method : ``perfect`` or ``nocomp``.
+    method : one of :data:`METHODS`.
     scenario : ``steps`` or ``noise`` (mdfpyomo.plant.disturbances).
     duration : s; default the scenario's end (1800 s).
     seed : seed of the noise scenario and of the sensor noise.
@@ -71,6 +83,8 @@ class LoopConfig:
     progress : print progress to stderr every minute of simulated time.
     faults : sensor faults (:class:`mdfpyomo.loop.faults.Fault`).
     fault_sizes : their spike and drift sizes.
+    compensation : settings of the compensators (K, tau, mu, ...); its
+        ``method`` is set from ``method`` (:data:`NMPC_COMPENSATION`).
     """
 
     method: str = "perfect"
@@ -84,12 +98,18 @@ class LoopConfig:
     progress: bool = True
     faults: tuple = ()
     fault_sizes: FaultSizes = FaultSizes()
+    compensation: CompensationConfig = field(default_factory=CompensationConfig)
 
     def __post_init__(self):
         if self.method not in METHODS:
             raise ValueError(f"unknown method {self.method!r}; use {', '.join(METHODS)}")
         if self.scenario not in ("steps", "noise"):
             raise ValueError(f"unknown scenario {self.scenario!r}; use steps or noise")
+
+    def nmpc_config(self) -> NMPCConfig:
+        """The NMPC's configuration with this method's compensation."""
+        comp = dataclasses.replace(self.compensation, method=NMPC_COMPENSATION[self.method])
+        return dataclasses.replace(self.nmpc, compensation=comp)
 
 
 @dataclass(frozen=True)
@@ -141,7 +161,9 @@ def run_loop(cfg: LoopConfig, params: Parameters,
                                   nc.w_Tref, nc.w_sum, d0)
     y = plant.initialise(a_c0, a_f0, d0)
     t_build = time.perf_counter()
-    nmpc = NMPC(params, cfg.nmpc)
+    nmpc = NMPC(params, cfg.nmpc_config())
+    windup = ({i: ExternalWindup(cfg.compensation.windup, nc.u_min, nc.u_max)
+               for i in ("a_c", "a_f")} if cfg.method == "ext-windup" else None)
     mhe = MHE(params, cfg.mhe)
     build_s = time.perf_counter() - t_build
     positions = {"a_c": y["a_c_pos"], "a_f": y["a_f_pos"]}
@@ -171,11 +193,15 @@ def run_loop(cfg: LoopConfig, params: Parameters,
         if not r.success:
             log.warning("t=%g s: NMPC failed (%s); applying the next move of the previous plan",
                         5.0 * k, r.stats.message)
-        cmd = r.u
+        cmd = r.u if windup is None else {i: windup[i](v) for i, v in r.u.items()}
         y_next = plant.step(cmd["a_c"], cmd["a_f"], _plant_disturbances(row_sc))
+        if windup is not None:
+            for i in windup:
+                windup[i].observe(y_next[f"{i}_pos"])
         truth = plant.true_values()
         rows.append({
             "time_s": 5.0 * k, "a_c_cmd": cmd["a_c"], "a_f_cmd": cmd["a_f"],
+            "u_a_c": r.decision["a_c"], "u_a_f": r.decision["a_f"],
             "a_c_pos": y_next["a_c_pos"], "a_f_pos": y_next["a_f_pos"],
             # the log convention: disturbances that held over the sample
             # starting at t_k, outputs measured at t_k
@@ -197,7 +223,7 @@ def run_loop(cfg: LoopConfig, params: Parameters,
         X_f_true = truth["X_f"]
         positions = {"a_c": y_next["a_c_pos"], "a_f": y_next["a_f_pos"]}
         measured = {k2: y_next[k2] for k2 in MEASURED}
-        u_prev = dict(cmd)
+        u_prev = dict(r.decision)  # the NMPC's own last move, before any compensator
         y = y_next
         if cfg.progress and (k + 1) % 60 == 0:
             recent = rows[-60:]

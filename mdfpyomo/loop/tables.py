@@ -1,0 +1,298 @@
+"""The paper's Tables I and II: every method (and seed) as one closed loop, run by dask.
+
+``table1``: the step test, five methods (perfect, nocomp, ext-windup,
+mpc-windup, db-penalty), one run each (the step scenario has no random
+part).  ``table2``: the noise test, four methods (perfect, nocomp,
+mpc-windup, db-penalty) over ``seeds`` seeds 0..N-1, mean and standard
+deviation (ddof 1) of each metric.
+
+The runs are independent tasks of :func:`run_one`: on a
+``dask.distributed`` LocalCluster of ``workers`` single-threaded processes
+by default, on an existing scheduler given its address, or in this process
+(``workers=0``).  A run depends only on its spec (method, scenario, seed,
+duration, parameters, settings), so the same seed gives the same numbers
+serially and in parallel (timings aside).  The client writes each run's
+folder ``OUT/METHOD[/seedN]/{timeseries.csv, metrics.json, figure.png}`` as
+soon as it arrives (so workers need no shared disk), prints one progress
+line per run, and ends with ``table.csv``, ``table.md`` (ours beside the
+paper's, with wall time and workers) and ``figure.png`` (Fig. 6 / 7: X_f
+of every method, T_in and the flaps under it).  A folder that already
+holds the same run (its metrics.json) is read back, not run again.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mdfpyomo.atomic import replacing, write_text
+from mdfpyomo.loop.outputs import METRIC_KEYS, read_run, same_run, write_run
+
+#: The table rows: metric -> label.
+ROWS = {"ISE": "ISE", "IAE5": "IAE 5%", "IAE3": "IAE 3%", "Te95_s": "Te 95% [s]",
+        "cpu_nmpc_mean_s": "CPU NMPC [s]", "moves_a_c": "a_c Mov", "moves_a_f": "a_f Mov",
+        "deadline_misses": "deadline misses", "solver_failures": "solver failures"}
+
+#: The paper's values (Table I: step test; Table II: noise test); Te of nocomp is '-'.
+PAPER = {
+    "table1": {
+        "ISE": [399.67, 553.96, 400.76, 392.55, 372.52],
+        "IAE5": [120.43, 143.87, 121.2, 116.76, 115.87],
+        "IAE3": [274.79, 340.55, 278.28, 270.25, 264.48],
+        "Te95_s": [144, None, 147, 154, 145],
+        "cpu_nmpc_mean_s": [0.68, 0.34, 0.41, 0.53, 1.44],
+        "moves_a_c": [103, 21, 43, 47, 59],
+        "moves_a_f": [103, 9, 26, 21, 33],
+    },
+    "table2": {
+        "ISE": [96.5, 130.14, 99.56, 94.4],
+        "IAE5": [5.8, 5.63, 7.17, 1.38],
+        "IAE3": [50.78, 61.16, 55.07, 37.03],
+        "moves_a_c": [104, 31, 62, 42],
+        "moves_a_f": [103, 10, 27, 15],
+    },
+}
+
+
+@dataclass(frozen=True)
+class TableSpec:
+    """What one table runs."""
+
+    scenario: str
+    methods: tuple
+    title: str
+
+
+TABLES = {
+    "table1": TableSpec("steps", ("perfect", "nocomp", "ext-windup", "mpc-windup", "db-penalty"),
+                        "Table I: performance under step-type disturbances"),
+    "table2": TableSpec("noise", ("perfect", "nocomp", "mpc-windup", "db-penalty"),
+                        "Table II: performance under process noise"),
+}
+
+
+def run_one(spec: dict):
+    """One closed loop from a JSON-friendly spec; returns (spec, LoopResult, wall s).
+
+    ``spec``: method, scenario, seed, duration, params (TOML path),
+    compensation (:func:`dataclasses.asdict` of a CompensationConfig).
+    """
+    from mdfpyomo.loop.runner import LoopConfig, run_loop
+    from mdfpyomo.parameters import load_parameters
+    from mdfpyomo.stiction.deadband import DeadbandConfig
+    from mdfpyomo.stiction.settings import CompensationConfig
+    from mdfpyomo.stiction.windup import WindupConfig
+
+    c = spec["compensation"]
+    comp = CompensationConfig(windup=WindupConfig(**c["windup"]),
+                              deadband=DeadbandConfig(**c["deadband"]))
+    cfg = LoopConfig(method=spec["method"], scenario=spec["scenario"], seed=spec["seed"],
+                     duration=spec["duration"], progress=False, compensation=comp)
+    t = time.perf_counter()
+    result = run_loop(cfg, load_parameters(spec["params"]))
+    return spec, result, time.perf_counter() - t
+
+
+def run_specs(table: str, seeds: int, duration: float | None, params: str | Path,
+              compensation, methods: tuple | None = None) -> list[dict]:
+    """The runs of a table, one spec each (table1 has one seed: its scenario has no noise)."""
+    t = TABLES[table]
+    methods = methods or t.methods
+    comp = dataclasses.asdict(compensation)
+    comp.pop("method")
+    n = 1 if t.scenario == "steps" else seeds
+    return [{"method": m, "scenario": t.scenario, "seed": s, "duration": duration,
+             "params": str(params), "compensation": comp}
+            for s in range(n) for m in methods]
+
+
+def run_folder(out: Path, spec: dict, n_seeds: int) -> Path:
+    """``OUT/METHOD`` for one seed, ``OUT/METHOD/seedN`` for several."""
+    return out / spec["method"] if n_seeds == 1 else out / spec["method"] / f"seed{spec['seed']}"
+
+
+def run_table(table: str, out: str | Path, params: str | Path, compensation,
+              seeds: int = 5, duration: float | None = None, workers: int | None = None,
+              scheduler: str | None = None, methods: tuple | None = None,
+              progress=print) -> dict:
+    """Run every spec of ``table``, write its files; returns the summary (also study.json).
+
+    Parameters
+    ----------
+    table : ``table1`` or ``table2``.
+    out : output folder.
+    params : the controller's parameter TOML.
+    compensation : CompensationConfig of the compensators' settings.
+    seeds : noise seeds of table2 (0..seeds-1).
+    duration : simulated time per run, s (default the scenario's 1800 s).
+    workers : LocalCluster processes (default min(runs, CPUs)); 0 runs in this process.
+    scheduler : address of an existing dask scheduler (``workers`` is then ignored).
+    methods : a subset of the table's methods (default all).
+    progress : called with one line per finished run.
+    """
+    out = Path(out)
+    specs = run_specs(table, seeds, duration, params, compensation, methods)
+    n_seeds = len({s["seed"] for s in specs})
+    results, todo = {}, []
+    for s in specs:
+        folder = run_folder(out, s, n_seeds)
+        if same_run(folder, s):
+            results[(s["method"], s["seed"])] = read_run(folder)
+            progress(f"skip {s['method']} seed {s['seed']}: {folder} holds this run")
+        else:
+            todo.append(s)
+    wall0 = time.perf_counter()
+    where = "serial (this process)"
+    done = len(results)
+
+    def finished(spec, result, wall):
+        nonlocal done
+        done += 1
+        folder = run_folder(out, spec, n_seeds)
+        write_run(result, folder, title=f"{spec['method']}, {spec['scenario']}, seed "
+                  f"{spec['seed']}", run=spec)
+        results[(spec["method"], spec["seed"])] = result
+        m = result.metrics
+        progress(f"[{done}/{len(specs)}] {spec['method']} seed {spec['seed']}: "
+                 f"ISE {m['ISE']:.4g}, moves {m['moves_a_c']}/{m['moves_a_f']}, "
+                 f"NMPC {m['cpu_nmpc_mean_s']:.3f} s/step, failures {m['solver_failures']}, "
+                 f"run {wall:.0f} s (elapsed {time.perf_counter() - wall0:.0f} s)")
+
+    n_workers = 0
+    if todo and (workers != 0 or scheduler):
+        from dask.distributed import Client, LocalCluster, as_completed
+
+        cluster = None
+        if scheduler:
+            client = Client(scheduler)
+            where = f"dask scheduler {scheduler}"
+        else:
+            n = workers or min(len(todo), os.cpu_count() or 1)
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+            where = "dask LocalCluster"
+        try:
+            n_workers = len(client.scheduler_info()["workers"])
+            progress(f"{table}: {len(todo)} runs on {n_workers} workers ({where})")
+            futures = [client.submit(run_one, s, pure=False) for s in todo]
+            for fut in as_completed(futures):
+                finished(*fut.result())
+        finally:
+            client.close()
+            if cluster is not None:
+                cluster.close()
+    else:
+        if todo:
+            progress(f"{table}: {len(todo)} runs in this process")
+        for s in todo:
+            finished(*run_one(s))
+    wall = time.perf_counter() - wall0
+    summary = {"table": table, "runs": len(specs), "ran": len(todo), "seeds": n_seeds,
+               "duration_s": duration, "wall_s": wall, "workers": n_workers, "where": where}
+    write_tables(table, results, summary, out)
+    return summary
+
+
+def table_frame(table: str, results: dict) -> pd.DataFrame:
+    """Rows ROWS; per method the mean, its standard deviation (ddof 1) and the paper's value."""
+    spec = TABLES[table]
+    paper = PAPER[table]
+    cols = {}
+    for m in ran_methods(spec, results):
+        j = spec.methods.index(m)
+        runs = [r for (meth, _), r in sorted(results.items()) if meth == m]
+        vals = {k: np.array([np.nan if r.metrics[k] is None else r.metrics[k] for r in runs],
+                            dtype=float) for k in ROWS}
+        cols[m] = {k: float(np.nanmean(v)) if np.isfinite(v).any() else np.nan
+                   for k, v in vals.items()}
+        cols[f"{m}_std"] = {k: float(np.nanstd(v, ddof=1)) if np.isfinite(v).sum() > 1 else np.nan
+                            for k, v in vals.items()}
+        cols[f"{m}_paper"] = {k: (np.nan if k not in paper or paper[k][j] is None
+                                  else float(paper[k][j])) for k in ROWS}
+    df = pd.DataFrame(cols)
+    df.index.name = "metric"
+    return df
+
+
+def ran_methods(spec: TableSpec, results: dict) -> list[str]:
+    """The table's methods that have results, in the table's order."""
+    return [m for m in spec.methods if any(meth == m for meth, _ in results)]
+
+
+def _cell(v: float, sd: float, paper: float) -> str:
+    if np.isnan(v):
+        s = "-"
+    else:
+        s = f"{v:.4g}" + ("" if np.isnan(sd) else f" ± {sd:.2g}")
+    return s + ("" if np.isnan(paper) else f" ({paper:g})")
+
+
+def write_tables(table: str, results: dict, summary: dict, out: Path) -> None:
+    """table.csv, table.md, figure.png and study.json of a finished table."""
+    spec = TABLES[table]
+    df = table_frame(table, results)
+    methods = ran_methods(spec, results)
+    with replacing(out / "table.csv") as tmp:
+        df.to_csv(tmp, float_format="%.6g")
+    head = "| metric | " + " | ".join(methods) + " |"
+    lines = [f"# {spec.title}", "",
+             f"Ours (mean ± standard deviation over {summary['seeds']} seed(s)), the paper's "
+             "value in brackets. Metrics as in docs/design.md section 5; X_f in %, t in s.", "",
+             head, "|" + "---|" * (len(methods) + 1)]
+    for k, label in ROWS.items():
+        cells = [_cell(df.loc[k, m], df.loc[k, f"{m}_std"], df.loc[k, f"{m}_paper"])
+                 for m in methods]
+        lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    dur = summary["duration_s"]
+    lines += ["", f"{summary['runs']} runs of {'1800 (the scenario)' if dur is None else f'{dur:g}'}"
+              f" s each ({summary['ran']} run now), wall time {summary['wall_s']:.0f} s on "
+              f"{summary['workers'] or 1} worker(s): {summary['where']}.", ""]
+    write_text(out / "table.md", "\n".join(lines))
+    plot_methods(results, spec, out / "figure.png")
+    write_text(out / "study.json", json.dumps(summary, indent=1) + "\n")
+
+
+def plot_methods(results: dict, spec: TableSpec, path: Path) -> None:
+    """Fig. 6 / 7: X_f of every method on one time axis, T_in and the flaps below (first seed)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mdfpyomo.atomic import save_figure
+
+    seed = min(s for _, s in results)
+    fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True,
+                             gridspec_kw={"height_ratios": [2, 1, 1]})
+    first = True
+    for j, m in enumerate(spec.methods):
+        r = results.get((m, seed))
+        if r is None:
+            continue
+        ts, color = r.timeseries, f"C{j}"
+        if first:
+            axes[0].step(ts["time_s"], ts["X_fR"], where="post", color="k", lw=1.0, label="X_fR")
+            first = False
+        axes[0].plot(ts["time_s"], ts["X_f_true"], color=color, lw=1.1, label=m)
+        axes[1].plot(ts["time_s"], ts["T_in"], color=color, lw=0.9)
+        axes[2].step(ts["time_s"], ts["a_c_pos"], where="post", color=color, lw=0.9)
+        axes[2].step(ts["time_s"], ts["a_f_pos"], where="post", color=color, lw=0.9, ls="--")
+    axes[0].set_ylabel("X_f [%]")
+    axes[1].set_ylabel("T_in [°C]")
+    axes[2].set_ylabel("a_c (solid), a_f (dashed) [%]")
+    axes[2].set_xlabel("t [s]")
+    axes[0].legend(fontsize=8, ncol=3)
+    axes[0].set_title(f"{spec.title} (seed {seed})", fontsize=10)
+    for a in axes:
+        a.grid(alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=100)
+    plt.close(fig)

@@ -1,0 +1,97 @@
+"""Settings of the compensation methods: one frozen config, read from TOML and ``--set``.
+
+The file (default ``data/parameters/compensation.toml``) has one table
+``[compensation]`` with flat names: ``K``, ``tau``, ``reset_tol`` of the
+windup (18)-(21), ``mu``, ``tau1``, ``tau2``, ``eps`` of the deadband
+penalty (22)-(24).  A bad name or value is one line naming it
+(:class:`mdfpyomo.parameters.ParameterError`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mdfpyomo.parameters import DATA_DIR, ParameterError, read_toml
+from mdfpyomo.stiction.deadband import DeadbandConfig
+from mdfpyomo.stiction.windup import WindupConfig
+
+#: Compensation inside the NMPC: none, MPC-aware windup (19)-(21), deadband penalty (22)-(24).
+NMPC_METHODS = ("none", "mpc-windup", "db-penalty")
+COMPENSATION_TOML = DATA_DIR / "parameters" / "compensation.toml"
+
+#: name -> (group, admissible range as (lo, hi, lo_open)).
+_RANGES = {
+    "K": ("windup", (0.0, 1.0, True)),
+    "tau": ("windup", (0.0, math.inf, True)),
+    "reset_tol": ("windup", (0.0, math.inf, False)),
+    "mu": ("deadband", (0.0, math.inf, True)),
+    "tau1": ("deadband", (0.0, math.inf, True)),
+    "tau2": ("deadband", (0.0, math.inf, True)),
+    "eps": ("deadband", (0.0, math.inf, True)),
+}
+SETTING_NAMES = tuple(_RANGES)
+
+
+@dataclass(frozen=True)
+class CompensationConfig:
+    """Which compensation the NMPC carries, and the settings of all of them.
+
+    Attributes
+    ----------
+    method : ``none``, ``mpc-windup`` or ``db-penalty`` (the external windup
+        (18) is the loop's, not the NMPC's).
+    windup : K and tau of (18)-(21).
+    deadband : mu, tau1, tau2, eps of (23).
+    """
+
+    method: str = "none"
+    windup: WindupConfig = field(default_factory=WindupConfig)
+    deadband: DeadbandConfig = field(default_factory=DeadbandConfig)
+
+    def __post_init__(self):
+        if self.method not in NMPC_METHODS:
+            raise ValueError(f"unknown NMPC compensation {self.method!r}; "
+                             f"use {', '.join(NMPC_METHODS)}")
+
+
+def check_setting(name: str, value, where: str) -> float:
+    """A setting's value as float, or a one-line ParameterError naming ``where``."""
+    if name not in _RANGES:
+        raise ParameterError(f"{where}: unknown compensation setting {name!r}; "
+                             f"known: {', '.join(SETTING_NAMES)}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{where}: {name} = {value!r} is not a number") from None
+    lo, hi, lo_open = _RANGES[name][1]
+    if not math.isfinite(v) or v < lo or (lo_open and v == lo) or v > hi:
+        rng = f"{'(' if lo_open else '['}{lo:g}, {hi:g}]"
+        raise ParameterError(f"{where}: {name} = {v:g} is outside {rng}")
+    return v
+
+
+def load_compensation(path: str | Path | None = None, overrides: dict | None = None,
+                      method: str = "none") -> CompensationConfig:
+    """Settings from ``path`` (default the project's file), then ``overrides`` (name -> text).
+
+    Raises
+    ------
+    ParameterError
+        For a missing file, bad TOML, an unknown name or a bad value.
+    """
+    path = Path(path or COMPENSATION_TOML)
+    data = read_toml(path, what="compensation file")
+    extra = set(data) - {"compensation"}
+    if extra:
+        raise ParameterError(f"{path}: unknown table [{sorted(extra)[0]}]; use [compensation]")
+    values = {n: check_setting(n, v, str(path)) for n, v in data.get("compensation", {}).items()}
+    for n, v in (overrides or {}).items():
+        values[n] = check_setting(n, v, f"--set {n}={v}")
+    groups = {"windup": WindupConfig(), "deadband": DeadbandConfig()}
+    for n, v in values.items():
+        g = _RANGES[n][0]
+        groups[g] = dataclasses.replace(groups[g], **{n: v})
+    return CompensationConfig(method=method, **groups)

@@ -1,0 +1,121 @@
+"""Short closed loops of the compensation methods, their CLI, and Table runs serial vs dask."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mdfpyomo.cli import LOOP_METHODS, main
+from mdfpyomo.loop.runner import METHODS, LoopConfig, run_loop
+from mdfpyomo.loop.tables import run_table
+from mdfpyomo.parameters import load_parameters, nominal_path
+from mdfpyomo.stiction.settings import load_compensation
+from mdfpyomo.stiction.windup import WindupConfig, chi_value, windup_update
+
+P = load_parameters()
+F_S = 0.5
+
+
+def test_cli_methods_are_the_runners():
+    assert LOOP_METHODS == tuple(METHODS)
+
+
+def _run(method, duration=40.0):
+    r = run_loop(LoopConfig(method=method, duration=duration, progress=False), P)
+    assert r.metrics["solver_failures"] == 0
+    return r.timeseries
+
+
+def test_mpc_windup_loop_sends_chi_and_its_model_tracks_the_flap():
+    ts = _run("mpc-windup")
+    cfg = WindupConfig()
+    for flap in ("a_c", "a_f"):
+        u, cmd, pos = (ts[c].to_numpy() for c in (f"u_{flap}", f"{flap}_cmd", f"{flap}_pos"))
+        # at rest at the start: u_0 = chi_0, so the first command is the decision
+        assert cmd[0] == u[0]
+        # replay (20)-(21) from there; chi_0 after the first sample is the
+        # flap's position up to the tails of tanh (e^-2 tau * distance to the edge)
+        u0, chi0 = cmd[0], pos[0]
+        for k in range(1, len(ts)):
+            chi = chi_value(u[k], u0, chi0, F_S, cfg)
+            assert cmd[k] == pytest.approx(chi, abs=1e-4)
+            u0, chi0 = windup_update(chi, chi0, F_S, cfg)
+            # model (2) with tau 100 follows model (1) away from the band's edge
+            assert chi0 == pytest.approx(pos[k], abs=0.02)
+
+
+def test_db_penalty_loop_runs_without_a_compensator():
+    ts = _run("db-penalty")
+    np.testing.assert_array_equal(ts["a_c_cmd"], ts["u_a_c"])
+    assert ts["nmpc_ok"].all()
+
+
+def test_cli_ext_windup_loop_sends_18_with_the_set_gain(tmp_path):
+    """(18) row by row: u_c(k) = u(k) + K (u_c(k-1) - u_a(k-1)), the memory 0 after a move."""
+    out = tmp_path / "run"
+    res = subprocess.run([sys.executable, "-m", "mdfpyomo.cli", "loop", "--method",
+                          "ext-windup", "--set", "K=0.5", "--duration", "20", "--quiet",
+                          "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    ts = pd.read_csv(out / "timeseries.csv")
+    assert ts["nmpc_ok"].all()
+    for flap in ("a_c", "a_f"):
+        u, cmd, pos = (ts[c].to_numpy() for c in (f"u_{flap}", f"{flap}_cmd", f"{flap}_pos"))
+        memory = np.where(np.abs(cmd[:-1] - pos[:-1]) <= 1e-9, 0.0, cmd[:-1] - pos[:-1])
+        np.testing.assert_allclose(cmd[1:], np.clip(u[1:] + 0.5 * memory, 5, 100), atol=1e-9)
+    # the plant starts slightly off the NMPC's resting point: the compensator acts
+    assert np.max(np.abs(ts["a_c_cmd"] - ts["u_a_c"])) > 1e-3
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--set", "K=2"], "K = 2 is outside (0, 1]"),
+    (["--set", "tau1=x"], "tau1 = 'x' is not a number"),
+    (["--set", "Kp=1"], "unknown compensation setting 'Kp'"),
+    (["--set", "K"], "expected NAME=VALUE"),
+])
+def test_cli_bad_compensation_setting_is_one_line(tmp_path, capsys, args, words):
+    for command in (["loop", "--method", "mpc-windup"], ["study", "table1"]):
+        assert main([*command, *args, "--out", str(tmp_path / "x")]) == 2
+        err = capsys.readouterr().err
+        assert words in err and "Traceback" not in err
+        assert len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "x" / "timeseries.csv").exists()
+
+
+@pytest.mark.slow
+def test_table_runs_give_the_same_numbers_serial_and_on_a_local_cluster(tmp_path):
+    """Two noise seeds of one method, 30 s each: in this process, then on 2 dask workers.
+
+    About 60 s on an idle 2-core machine (140 s under load): the cluster's
+    start and each worker's imports are most of it.
+    """
+    comp = load_compensation()
+    kw = dict(params=nominal_path(), compensation=comp, seeds=2, duration=30.0,
+              methods=("db-penalty",), progress=lambda line: None)
+    serial = run_table("table2", tmp_path / "serial", workers=0, **kw)
+    parallel = run_table("table2", tmp_path / "dask", workers=2, **kw)
+    assert serial["workers"] == 0 and parallel["workers"] == 2
+    got = {}
+    for where in ("serial", "dask"):
+        for seed in (0, 1):
+            doc = json.loads((tmp_path / where / "db-penalty" / f"seed{seed}" /
+                              "metrics.json").read_text())
+            ts = pd.read_csv(tmp_path / where / "db-penalty" / f"seed{seed}" / "timeseries.csv")
+            got[where, seed] = (doc["ISE"], doc["moves_a_c"], ts["a_c_cmd"].to_numpy())
+    for seed in (0, 1):
+        s, d = got["serial", seed], got["dask", seed]
+        assert s[0] == d[0] and s[1] == d[1]
+        np.testing.assert_array_equal(s[2], d[2])
+    # the seed matters (the sensor noise reaches the commands through the MHE)
+    assert not np.array_equal(got["serial", 0][2], got["serial", 1][2])
+    table = pd.read_csv(tmp_path / "dask" / "table.csv", index_col="metric")
+    ises = [got["serial", s][0] for s in (0, 1)]
+    assert table.loc["ISE", "db-penalty"] == pytest.approx(np.mean(ises), rel=1e-6)
+    assert table.loc["ISE", "db-penalty_std"] == pytest.approx(np.std(ises, ddof=1), rel=1e-5)
+    assert table.loc["ISE", "db-penalty_paper"] == 94.4
+    md = (tmp_path / "dask" / "table.md").read_text()
+    assert "(94.4)" in md and "2 worker(s): dask LocalCluster" in md
+    assert (tmp_path / "dask" / "figure.png").stat().st_size > 10_000
