@@ -119,3 +119,15 @@ def test_table_runs_give_the_same_numbers_serial_and_on_a_local_cluster(tmp_path
     md = (tmp_path / "dask" / "table.md").read_text()
     assert "(94.4)" in md and "2 worker(s): dask LocalCluster" in md
     assert (tmp_path / "dask" / "figure.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("args, words", [
+    (["table2", "--seeds", "0"], "--seeds must be at least 1"),
+    (["table1", "--workers", "-1"], "--workers must be 0 or more"),
+    (["table1", "--duration", "5"], "--duration must be at least 10 s"),
+    (["table3"], "invalid choice: 'table3'"),
+])
+def test_cli_study_bad_options_are_one_line(tmp_path, capsys, args, words):
+    assert main(["study", *args, "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1

@@ -167,3 +167,33 @@ def test_settings_from_toml_and_set(tmp_path):
     bad.write_text("[compensation]\ntau2 = -1\n")
     with pytest.raises(ParameterError, match=f"{bad}: tau2 = -1 is outside"):
         load_compensation(bad)
+
+
+def test_table_files_hold_mean_sd_and_the_papers_values(tmp_path):
+    """table.csv / table.md of Table II from two runs per method (numbers made up here)."""
+    import pandas as pd
+
+    from mdfpyomo.loop.outputs import METRIC_KEYS
+    from mdfpyomo.loop.runner import LoopResult
+    from mdfpyomo.loop.tables import write_tables
+
+    t = np.arange(0.0, 50.0, 5.0)
+    ts = pd.DataFrame({"time_s": t, "X_fR": 10.0, "X_f_true": 10.1, "T_in": 180.0,
+                       "a_c_pos": 13.0, "a_f_pos": 12.0})
+    results = {}
+    for j, m in enumerate(("perfect", "db-penalty")):
+        for seed, ise in ((0, 90.0 + j), (1, 100.0 + j)):
+            metrics = {k: 1.0 for k in METRIC_KEYS} | {"ISE": ise, "Te95_s": math.nan}
+            results[m, seed] = LoopResult(timeseries=ts, metrics=metrics, events=[])
+    summary = {"runs": 4, "ran": 4, "seeds": 2, "duration_s": 50.0, "wall_s": 12.0,
+               "workers": 2, "where": "dask LocalCluster"}
+    write_tables("table2", results, summary, tmp_path)
+    df = pd.read_csv(tmp_path / "table.csv", index_col="metric")
+    assert df.loc["ISE", "perfect"] == 95.0 and df.loc["ISE", "db-penalty"] == 96.0
+    assert df.loc["ISE", "perfect_std"] == pytest.approx(math.sqrt(50.0))
+    assert df.loc["ISE", "perfect_paper"] == 96.5 and df.loc["ISE", "db-penalty_paper"] == 94.4
+    assert math.isnan(df.loc["Te95_s", "perfect"])  # Table II has no Te, nor do the runs
+    md = (tmp_path / "table.md").read_text()
+    assert "| ISE | 95 ± 7.1 (96.5) | 96 ± 7.1 (94.4) |" in md
+    assert "wall time 12 s on 2 worker(s): dask LocalCluster" in md
+    assert (tmp_path / "figure.png").stat().st_size > 10_000
