@@ -89,8 +89,8 @@ def test_cli_bad_compensation_setting_is_one_line(tmp_path, capsys, args, words)
 def test_table_runs_give_the_same_numbers_serial_and_on_a_local_cluster(tmp_path):
     """Two noise seeds of one method, 30 s each: in this process, then on 2 dask workers.
 
-    About 60 s on an idle 2-core machine (140 s under load): the cluster's
-    start and each worker's imports are most of it.
+    140-270 s on the shared 2-core machine under load (the cluster's start,
+    each worker's imports and NMPC build, and four runs), hence slow.
     """
     comp = load_compensation()
     kw = dict(params=nominal_path(), compensation=comp, seeds=2, duration=30.0,
