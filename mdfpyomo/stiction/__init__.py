@@ -1,0 +1,1 @@
+"""Stiction models and compensation methods of the NMPC."""

@@ -1,0 +1,169 @@
+"""The exact stick-slip model (1) as Pyomo.GDP disjunctions, one per flap and move.
+
+For flap i and move k = 0..K-1, with u(k) the command and u_a(k) the
+position that reaches the dryer during move k (u_a(-1) = the measured
+position at the start of the horizon), all in % of flap opening::
+
+    [ stuck ]                        [ up ]                     [ down ]
+    [ |u(k) - u_a(k-1)| <= f_s ]  v  [ u(k) - u_a(k-1) >= f_s ] v [ u(k) - u_a(k-1) <= -f_s ]
+    [ u_a(k) = u_a(k-1)        ]     [ u_a(k) = u(k)          ]   [ u_a(k) = u(k)            ]
+
+exactly one of the three holding (``move_eqn``, a Disjunction of the
+Disjuncts ``stuck``, ``up``, ``down``).  This is the plant's sticky actuator
+(:class:`mdfpyomo.plant.actuators.Sticky`, paper's (1) with f_s = 0.5 %)
+except on the boundary |u(k) - u_a(k-1)| = f_s exactly, where the plant
+sticks and both ``stuck`` and a moving disjunct are feasible here (a set of
+measure zero; ``eps`` > 0 removes it by asking a move to exceed f_s + eps).
+
+Transformation (``StickSlipConfig.transformation``):
+
+``bigm``
+    Each disjunct's constraint g <= 0 becomes g <= M (1 - y).  M is derived
+    from the bounds, not guessed: every position and command lies in
+    [L, U] = [min(u_min, a_min), max(u_max, a_max)], so d = u(k) - u_a(k-1)
+    and u_a(k) - u_a(k-1), u_a(k) - u(k) all lie in [-(U - L), U - L].  The
+    smallest M that relaxes each constraint when its disjunct is off is
+    then (U - L) - f_s for ``d <= f_s`` and ``d >= -f_s``, (U - L) + f_s
+    for ``d >= f_s`` and ``d <= -f_s`` (+ eps), and U - L for the
+    equalities (both sides).  With the paper's 5..100 % and a plant travel
+    0..100 %: M = 99.5, 100.5 and 100 %.  These values are passed per
+    constraint to ``gdp.bigm`` (its own bound-based estimate would read the
+    measured position's current value if that Var is fixed at transformation
+    time, and the model is transformed once and re-solved with new values).
+``hull``
+    The convex-hull reformulation (``gdp.hull``): each Var disaggregated per
+    disjunct; tighter relaxation, more variables; needs the bounds above.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import pyomo.environ as pyo
+from pyomo.environ import units as u
+from pyomo.gdp import Disjunct, Disjunction
+
+#: Transformations accepted by :func:`transform`.
+TRANSFORMATIONS = ("bigm", "hull")
+
+
+@dataclass(frozen=True)
+class StickSlipConfig:
+    """Model (1) in the optimisation.
+
+    Attributes
+    ----------
+    f_s : stick-slip band, % (the paper's 0.5).
+    lo, hi : bounds L, U of every command and position, % (the hull of
+        the controller's flap limits and the plant's travel).
+    transformation : ``bigm`` or ``hull``.
+    eps : margin a move must exceed f_s by, % (0: the boundary is ambiguous).
+    """
+
+    f_s: float = 0.5
+    lo: float = 0.0
+    hi: float = 100.0
+    transformation: str = "bigm"
+    eps: float = 0.0
+
+    def __post_init__(self):
+        if self.transformation not in TRANSFORMATIONS:
+            raise ValueError(f"unknown transformation {self.transformation!r}; use "
+                             f"{', '.join(TRANSFORMATIONS)}")
+        if not self.hi > self.lo:
+            raise ValueError(f"stick-slip bounds need lo < hi, got {self.lo:g}, {self.hi:g}")
+        if self.f_s < 0 or self.eps < 0:
+            raise ValueError(f"f_s and eps must be >= 0, got {self.f_s:g}, {self.eps:g}")
+
+    @property
+    def span(self) -> float:
+        """U - L, %: the largest difference of two positions or commands."""
+        return self.hi - self.lo
+
+
+def build_stick_slip(b, flaps, n_moves: int, command, start, cfg: StickSlipConfig) -> None:
+    """Add model (1) for ``n_moves`` moves of each flap to block ``b``.
+
+    Parameters
+    ----------
+    b : an empty Block.
+    flaps : names of the flaps.
+    n_moves : K, moves k = 0..K-1.
+    command : ``command(i, k)`` -> the expression of u(k) of flap i, %.
+    start : ``start(i)`` -> u_a(-1) of flap i (a Var or number), %.
+    cfg : the model's options.
+
+    Creates ``b.u_a[i, k]`` (the positions, %), Disjuncts ``b.stuck``,
+    ``b.up``, ``b.down`` and the Disjunction ``b.move_eqn``, all indexed by
+    (i, k); :func:`transform` turns them into a MI(N)LP.
+    """
+    b.flaps = pyo.Set(initialize=list(flaps), ordered=True)
+    b.moves = pyo.RangeSet(0, n_moves - 1)
+    b.u_a = pyo.Var(b.flaps, b.moves, bounds=(cfg.lo, cfg.hi), units=u.percent,
+                    initialize=0.5 * (cfg.lo + cfg.hi),
+                    doc="position reaching the dryer during move k, %")
+
+    def prev(i, k):
+        return start(i) if k == 0 else b.u_a[i, k - 1]
+
+    def stuck(d, i, k):
+        step = command(i, k) - prev(i, k)
+        d.band_lo_eqn = pyo.Constraint(expr=step >= -cfg.f_s)
+        d.band_hi_eqn = pyo.Constraint(expr=step <= cfg.f_s)
+        d.hold_eqn = pyo.Constraint(expr=b.u_a[i, k] == prev(i, k))
+
+    def up(d, i, k):
+        d.slip_eqn = pyo.Constraint(expr=command(i, k) - prev(i, k) >= cfg.f_s + cfg.eps)
+        d.follow_eqn = pyo.Constraint(expr=b.u_a[i, k] == command(i, k))
+
+    def down(d, i, k):
+        d.slip_eqn = pyo.Constraint(expr=command(i, k) - prev(i, k) <= -cfg.f_s - cfg.eps)
+        d.follow_eqn = pyo.Constraint(expr=b.u_a[i, k] == command(i, k))
+
+    b.stuck = Disjunct(b.flaps, b.moves, rule=stuck, doc="|du| <= f_s: the flap stays")
+    b.up = Disjunct(b.flaps, b.moves, rule=up, doc="du >= f_s: the flap slips to u")
+    b.down = Disjunct(b.flaps, b.moves, rule=down, doc="du <= -f_s: the flap slips to u")
+    b.move_eqn = Disjunction(b.flaps, b.moves,
+                             rule=lambda b, i, k: [b.stuck[i, k], b.up[i, k], b.down[i, k]])
+
+
+def big_m_values(b, cfg: StickSlipConfig) -> dict:
+    """The M of every disjunct constraint of block ``b`` (see the module docstring).
+
+    Returns
+    -------
+    ``{ConstraintData: (M_lower, M_upper)}`` as ``gdp.bigm``'s ``bigM``
+    argument takes it: the lower M relaxes ``body >= lower``, the upper M
+    ``body <= upper`` (Pyomo's sign convention, lower M <= 0 <= upper M;
+    the one of a side a constraint does not have is unused).
+    """
+    span, f_s, eps = cfg.span, cfg.f_s, cfg.eps
+    out = {}
+    for (i, k) in b.stuck:
+        s, up, dn = b.stuck[i, k], b.up[i, k], b.down[i, k]
+        out[s.band_lo_eqn] = (-(span - f_s), span - f_s)
+        out[s.band_hi_eqn] = (-(span - f_s), span - f_s)
+        out[s.hold_eqn] = (-span, span)
+        out[up.slip_eqn] = (-(span + f_s + eps), span + f_s + eps)
+        out[dn.slip_eqn] = (-(span + f_s + eps), span + f_s + eps)
+        out[up.follow_eqn] = (-span, span)
+        out[dn.follow_eqn] = (-span, span)
+    return out
+
+
+def transform(model, b, cfg: StickSlipConfig) -> None:
+    """Turn the disjunctions of ``b`` (inside ``model``) into binaries and constraints.
+
+    Every other Disjunction of ``model`` is left alone.
+    """
+    if cfg.transformation == "bigm":
+        pyo.TransformationFactory("gdp.bigm").apply_to(model, targets=[b],
+                                                       bigM=big_m_values(b, cfg))
+    else:
+        pyo.TransformationFactory("gdp.hull").apply_to(model, targets=[b])
+
+
+def binaries(b) -> dict:
+    """``{(i, k): (y_stuck, y_up, y_down)}``, the binary indicators after :func:`transform`."""
+    return {(i, k): (b.stuck[i, k].binary_indicator_var, b.up[i, k].binary_indicator_var,
+                     b.down[i, k].binary_indicator_var) for (i, k) in b.stuck}

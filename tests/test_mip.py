@@ -1,0 +1,80 @@
+"""The mixed-integer stick-slip model (1) and the MIP NMPC (real HiGHS, SCIP, cyipopt solves)."""
+
+import pytest
+import pyomo.environ as pyo
+
+from mdfpyomo.plant.actuators import Sticky
+from mdfpyomo.plant.parameters import load_plant_parameters
+from mdfpyomo.stiction.mip import StickSlipConfig, big_m_values, build_stick_slip, transform
+
+pytest.importorskip("highspy")
+
+PP = load_plant_parameters()
+#: A scripted sequence from 30 %: small steps that stick, steps that slip up
+#: and down, a reversal inside the band, steps that add up to more than
+#: f_s while each is below it (the flap stays), none exactly on +-f_s.
+COMMANDS = [30.0, 30.3, 30.6, 29.8, 29.0, 35.0, 34.6, 34.4, 33.7, 40.0, 40.49, 39.2, 39.4,
+            39.6, 39.62, 38.75, 5.0, 100.0]
+
+
+def _fixed_commands(transformation, eps=0.0, sense=pyo.minimize, commands=COMMANDS, start=30.0):
+    m = pyo.ConcreteModel()
+    m.K = pyo.RangeSet(0, len(commands) - 1)
+    m.u = pyo.Var(["a"], m.K, bounds=(5.0, 100.0))
+    m.u0 = pyo.Var(["a"], bounds=(PP.actuators.a_min, PP.actuators.a_max))
+    m.b = pyo.Block()
+    cfg = StickSlipConfig(f_s=PP.actuators.f_s, transformation=transformation, eps=eps)
+    build_stick_slip(m.b, ["a"], len(commands), lambda i, k: m.u[i, k], lambda i: m.u0[i], cfg)
+    transform(m, m.b, cfg)
+    # any objective: with u fixed the disjunctions leave one u_a feasible,
+    # so pushing the positions down and up must give the same sequence
+    m.obj = pyo.Objective(expr=sum(m.b.u_a["a", k] for k in m.K), sense=sense)
+    for k, c in enumerate(commands):
+        m.u["a", k].fix(c)
+    m.u0["a"].fix(start)
+    res = pyo.SolverFactory("appsi_highs").solve(m)
+    assert res.solver.termination_condition == pyo.TerminationCondition.optimal
+    return [m.b.u_a["a", k].value for k in m.K]
+
+
+def _plant(commands=COMMANDS, start=30.0):
+    act = Sticky(PP.actuators)
+    act.reset(start)
+    return [act(c) for c in commands]
+
+
+@pytest.mark.parametrize("transformation", ["bigm", "hull"])
+@pytest.mark.parametrize("sense", [pyo.minimize, pyo.maximize])
+def test_disjunctions_reproduce_the_sticky_actuator_exactly(transformation, sense):
+    ref = _plant()
+    assert len(set(ref)) > 5  # the sequence both sticks and slips
+    got = _fixed_commands(transformation, sense=sense)
+    # HiGHS's feasibility tolerance (1e-7) bounds how far a solution may be
+    assert got == pytest.approx(ref, abs=1e-6)
+
+
+def test_on_the_band_edge_eps_picks_the_plants_choice():
+    # a step of exactly f_s: the plant sticks (strict >), the disjunctions
+    # allow both; eps > 0 leaves only "stuck"
+    cmds = [30.5, 30.0, 29.5]
+    assert _plant(cmds) == [30.0, 30.0, 30.0]
+    lo = _fixed_commands("bigm", eps=0.0, sense=pyo.minimize, commands=cmds)
+    hi = _fixed_commands("bigm", eps=0.0, sense=pyo.maximize, commands=cmds)
+    assert lo != pytest.approx(hi, abs=1e-3)  # ambiguous without eps
+    for sense in (pyo.minimize, pyo.maximize):
+        got = _fixed_commands("bigm", eps=1e-4, sense=sense, commands=cmds)
+        assert got == pytest.approx(_plant(cmds), abs=1e-6)
+
+
+def test_big_m_values_follow_from_the_bounds():
+    m = pyo.ConcreteModel()
+    m.u = pyo.Var([0, 1], bounds=(5.0, 100.0))
+    m.b = pyo.Block()
+    cfg = StickSlipConfig(f_s=0.5, lo=0.0, hi=100.0)
+    build_stick_slip(m.b, ["a"], 2, lambda i, k: m.u[k], lambda i: 30.0, cfg)
+    ms = big_m_values(m.b, cfg)
+    assert ms[m.b.stuck["a", 1].band_hi_eqn][1] == pytest.approx(99.5)
+    assert ms[m.b.up["a", 1].slip_eqn][0] == pytest.approx(-100.5)
+    assert ms[m.b.down["a", 0].follow_eqn] == pytest.approx((-100.0, 100.0))
+    with pytest.raises(ValueError, match="transformation"):
+        StickSlipConfig(transformation="cuts")
