@@ -174,8 +174,9 @@ def _add_fit(sub) -> None:
 
 def _add_loop(sub) -> None:
     p = sub.add_parser("loop", help="run MHE + NMPC in closed loop against the plant")
-    p.add_argument("--method", choices=("perfect", "nocomp"), default="perfect",
-                   help="perfect flaps, or sticky flaps without compensation")
+    p.add_argument("--method", choices=("perfect", "nocomp", "mip"), default="perfect",
+                   help="perfect flaps, sticky flaps without compensation, or sticky flaps "
+                        "with model (1) in the NMPC as a MINLP (docs/mip.md)")
     p.add_argument("--scenario", choices=("steps", "noise"), default="steps",
                    help="disturbance scenario of the plant (default: steps)")
     p.add_argument("--duration", type=number, default=None, metavar="S",
@@ -192,6 +193,13 @@ def _add_loop(sub) -> None:
                    help="height of a spike fault, in noise deviations of the signal (default 60)")
     p.add_argument("--drift-rate", type=number, default=None, metavar="SIGMAS_PER_MIN",
                    help="rate of a drift fault, noise deviations per minute (default 4)")
+    p.add_argument("--solver", choices=("scip", "mindtpy", "pattern"), default="scip",
+                   help="MINLP solver of --method mip (default scip; pattern: the "
+                        "relaxation-and-pattern NLP heuristic alone)")
+    p.add_argument("--mip-time-limit", type=number, default=4.0, metavar="S",
+                   help="time limit of one MIP solve, s (default 4)")
+    p.add_argument("--mip-transformation", choices=("bigm", "hull"), default="bigm",
+                   help="GDP transformation of model (1) (default bigm)")
     p.set_defaults(func=_run_loop)
 
 
@@ -206,7 +214,8 @@ def _run_loop(args) -> int:
 
     params = load_parameters(args.params)
     cfg = LoopConfig(method=args.method, scenario=args.scenario, duration=args.duration,
-                     seed=args.seed, progress=not args.quiet, faults=faults, fault_sizes=sizes)
+                     seed=args.seed, progress=not args.quiet, faults=faults, fault_sizes=sizes,
+                     mip=_mip_config(args))
     result = run_loop(cfg, params)
     out = write_run(result, args.out, title=f"{args.method}, {args.scenario}")
     m = result.metrics
@@ -219,6 +228,17 @@ def _run_loop(args) -> int:
                                    fs["injected"].items() if n) + " (detected/injected)")
     print(f"wrote {out}/timeseries.csv, metrics.json, figure.png")
     return 0
+
+
+def _mip_config(args):
+    """``--solver``, ``--mip-time-limit``, ``--mip-transformation`` -> MIPConfig."""
+    if not args.mip_time_limit > 0:
+        raise UsageError(f"--mip-time-limit must be positive, got {args.mip_time_limit:g}")
+    from mdfpyomo.control.mip_nmpc import MIPConfig
+    from mdfpyomo.stiction.mip import StickSlipConfig
+
+    return MIPConfig(solver=args.solver, time_limit=args.mip_time_limit,
+                     stick=StickSlipConfig(transformation=args.mip_transformation))
 
 
 def _faults(args):

@@ -17,7 +17,7 @@ COMMANDS = [30.0, 30.3, 30.6, 29.8, 29.0, 35.0, 34.6, 34.4, 33.7, 40.0, 40.49, 3
             39.6, 39.62, 38.75, 5.0, 100.0]
 
 
-def _fixed_commands(transformation, eps=0.0, sense=pyo.minimize, commands=COMMANDS, start=30.0):
+def _fixed_commands(transformation, eps=1e-3, sense=pyo.minimize, commands=COMMANDS, start=30.0):
     m = pyo.ConcreteModel()
     m.K = pyo.RangeSet(0, len(commands) - 1)
     m.u = pyo.Var(["a"], m.K, bounds=(5.0, 100.0))
@@ -74,7 +74,7 @@ def test_big_m_values_follow_from_the_bounds():
     build_stick_slip(m.b, ["a"], 2, lambda i, k: m.u[k], lambda i: 30.0, cfg)
     ms = big_m_values(m.b, cfg)
     assert ms[m.b.stuck["a", 1].band_hi_eqn][1] == pytest.approx(99.5)
-    assert ms[m.b.up["a", 1].slip_eqn][0] == pytest.approx(-100.5)
+    assert ms[m.b.up["a", 1].slip_eqn][0] == pytest.approx(-100.501)
     assert ms[m.b.down["a", 0].follow_eqn] == pytest.approx((-100.0, 100.0))
     with pytest.raises(ValueError, match="transformation"):
         StickSlipConfig(transformation="cuts")

@@ -17,7 +17,11 @@ its previous estimates; both are logged and counted.  The time series holds
 the log schema's columns plus every controller signal and timing.
 
 Methods: ``perfect`` (the plant's flaps are perfect) and ``nocomp`` (the
-plant's flaps stick, model (1); the controller does not know it).
+plant's flaps stick, model (1); the controller does not know it), ``mip``
+(the flaps stick and the controller's problem contains model (1) as
+disjunctions, :mod:`mdfpyomo.control.mip_nmpc`; each step's MIP status,
+gap and fallback are columns ``mip_*`` and counted under ``mip`` in the
+metrics).
 
 Sensor faults (``LoopConfig.faults``, :mod:`mdfpyomo.loop.faults`) act on
 the measurements between the plant and the MHE; the time series records
@@ -38,6 +42,7 @@ import numpy as np
 import pandas as pd
 
 from mdfpyomo import interrupt
+from mdfpyomo.control.mip_nmpc import MIPConfig, MIPNMPC, mip_summary
 from mdfpyomo.control.nmpc import NMPC, NMPCConfig
 from mdfpyomo.estimation.mhe import MHE, MHEConfig
 from mdfpyomo.loop.faults import FAULT_SIGNALS, FaultInjector, FaultSizes, fault_summary
@@ -50,7 +55,7 @@ from mdfpyomo.plant.simulator import Plant
 log = logging.getLogger("mdfpyomo.loop")
 
 #: Methods of this runner and the plant actuator each one uses.
-METHODS = {"perfect": "perfect", "nocomp": "sticky"}
+METHODS = {"perfect": "perfect", "nocomp": "sticky", "mip": "sticky"}
 MEASURED = ("q_f", "T_amb", "W_amb", "T_hot")
 
 
@@ -71,6 +76,7 @@ class LoopConfig:
     progress : print progress to stderr every minute of simulated time.
     faults : sensor faults (:class:`mdfpyomo.loop.faults.Fault`).
     fault_sizes : their spike and drift sizes.
+    mip : solver and model (1) options of method ``mip``.
     """
 
     method: str = "perfect"
@@ -84,6 +90,7 @@ class LoopConfig:
     progress: bool = True
     faults: tuple = ()
     fault_sizes: FaultSizes = FaultSizes()
+    mip: MIPConfig = field(default_factory=MIPConfig)
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -141,7 +148,8 @@ def run_loop(cfg: LoopConfig, params: Parameters,
                                   nc.w_Tref, nc.w_sum, d0)
     y = plant.initialise(a_c0, a_f0, d0)
     t_build = time.perf_counter()
-    nmpc = NMPC(params, cfg.nmpc)
+    nmpc = MIPNMPC(params, cfg.nmpc, mip=cfg.mip) if cfg.method == "mip" else NMPC(params, cfg.nmpc)
+    kept = getattr(nmpc, "kept", None)  # the MIP NMPC has no kept NLP
     mhe = MHE(params, cfg.mhe)
     build_s = time.perf_counter() - t_build
     positions = {"a_c": y["a_c_pos"], "a_f": y["a_f_pos"]}
@@ -163,11 +171,12 @@ def run_loop(cfg: LoopConfig, params: Parameters,
         if not r_m.success:
             log.warning("t=%g s: MHE failed (%s); keeping its previous estimates",
                         5.0 * k, r_m.stats.message)
-        if k in cfg.fail_steps:
-            nmpc.kept.options["max_iter"] = 0
+        if k in cfg.fail_steps and kept is not None:
+            kept.options["max_iter"] = 0
         r = nmpc.solve(r_m.state, mhe.X_history(nmpc.history_offsets()), positions, u_prev,
                        measured, r_m.estimates, float(row_sc["X_fR"]))
-        nmpc.kept.options["max_iter"] = cfg.nmpc.ipopt.get("max_iter", 200)
+        if kept is not None:
+            kept.options["max_iter"] = cfg.nmpc.ipopt.get("max_iter", 200)
         if not r.success:
             log.warning("t=%g s: NMPC failed (%s); applying the next move of the previous plan",
                         5.0 * k, r.stats.message)
@@ -193,6 +202,7 @@ def run_loop(cfg: LoopConfig, params: Parameters,
             "mhe_ipopt_s": r_m.stats.ipopt_s, "mhe_iter": r_m.stats.iterations,
             **{f"fault_{s}": injected.get(s, -1) for s in FAULT_SIGNALS},
             **{f"flag_{s}": r_m.flags.get(s, "") for s in FAULT_SIGNALS},
+            **getattr(r, "columns", {}),
         })
         X_f_true = truth["X_f"]
         positions = {"a_c": y_next["a_c_pos"], "a_f": y_next["a_f_pos"]}
@@ -211,6 +221,8 @@ def run_loop(cfg: LoopConfig, params: Parameters,
     metrics = loop_metrics(ts, events, cfg.deadline)
     metrics["build_s"] = build_s
     metrics["faults"] = fault_summary(cfg.faults, ts)
+    if cfg.method == "mip":
+        metrics["mip"] = mip_summary(ts, cfg.mip)
     return LoopResult(timeseries=ts, metrics=metrics, events=events)
 
 

@@ -12,8 +12,12 @@ exactly one of the three holding (``move_eqn``, a Disjunction of the
 Disjuncts ``stuck``, ``up``, ``down``).  This is the plant's sticky actuator
 (:class:`mdfpyomo.plant.actuators.Sticky`, paper's (1) with f_s = 0.5 %)
 except on the boundary |u(k) - u_a(k-1)| = f_s exactly, where the plant
-sticks and both ``stuck`` and a moving disjunct are feasible here (a set of
-measure zero; ``eps`` > 0 removes it by asking a move to exceed f_s + eps).
+sticks and both ``stuck`` and a moving disjunct are feasible here.  That
+set has measure zero but an optimiser lands on it: the cheapest move that
+slips is exactly f_s.  So a move must exceed f_s + eps (``eps`` = 1e-3 %
+by default, far above the solvers' feasibility tolerances of 1e-6, far
+below anything that matters to the dryer); ``stuck`` keeps |du| <= f_s,
+and moves in (f_s, f_s + eps) are left out.
 
 Transformation (``StickSlipConfig.transformation``):
 
@@ -24,9 +28,9 @@ Transformation (``StickSlipConfig.transformation``):
     and u_a(k) - u_a(k-1), u_a(k) - u(k) all lie in [-(U - L), U - L].  The
     smallest M that relaxes each constraint when its disjunct is off is
     then (U - L) - f_s for ``d <= f_s`` and ``d >= -f_s``, (U - L) + f_s
-    for ``d >= f_s`` and ``d <= -f_s`` (+ eps), and U - L for the
+    for ``d >= f_s + eps`` and ``d <= -f_s - eps``, and U - L for the
     equalities (both sides).  With the paper's 5..100 % and a plant travel
-    0..100 %: M = 99.5, 100.5 and 100 %.  These values are passed per
+    0..100 %: M = 99.5, 100.501 and 100 %.  These values are passed per
     constraint to ``gdp.bigm`` (its own bound-based estimate would read the
     measured position's current value if that Var is fixed at transformation
     time, and the model is transformed once and re-solved with new values).
@@ -64,7 +68,7 @@ class StickSlipConfig:
     lo: float = 0.0
     hi: float = 100.0
     transformation: str = "bigm"
-    eps: float = 0.0
+    eps: float = 1e-3
 
     def __post_init__(self):
         if self.transformation not in TRANSFORMATIONS:

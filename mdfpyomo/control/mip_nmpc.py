@@ -1,0 +1,430 @@
+"""Problem (17) with the exact stick-slip model (1): a MINLP, solved by SCIP or MindtPy.
+
+The same problem (17) as :class:`mdfpyomo.control.nmpc.NMPC` (built by its
+``_build``, not copied); only the applied link differs.  The dryer's flap
+position during sample k is u_a(min(k, H_c)) of the disjunctions of
+:mod:`mdfpyomo.stiction.mip`, with the commands u(0..H_c-1) and, as move
+H_c, the steady-state input u_s (the plan's commands are u_s from then on),
+and u_a(-1) the measured position at t0::
+
+    a_i(t) = u_a,i(min(k, H_c))  for t in sample k,   model (1) on u(0..H_c)
+
+so the controller knows that a move within +-f_s of the position does not
+reach the plant.  After ``gdp.bigm`` (or ``gdp.hull``) the problem has
+3 (H_c + 1) binaries per flap.
+
+Solvers (``MIPConfig.solver``):
+
+``scip``
+    SCIP through Pyomo's ``scip_direct`` (pyomo.contrib.solver) on the
+    full MINLP: spatial branch and bound over the nonconvex collocated
+    dryer and the binaries.  Log off (``display/verblevel 0``: a full
+    output pipe can deadlock the process, docs/design.md).  The previous
+    step's binaries, shifted by one move, are given as a partial start.
+``mindtpy``
+    Outer approximation (MindtPy, ``strategy OA``): a MILP master problem
+    of linearisations solved by HiGHS (``appsi_highs``), NLP subproblems
+    with the binaries fixed solved by cyipopt.  OA's cuts are valid only
+    for convex constraints: on the nonconvex dryer equalities they can cut
+    off feasible points, so its "optimum" is a local one and its bound is
+    no bound (``heuristic_nonconvex`` on); docs/mip.md.
+``pattern``
+    No MIP solver: the pattern NLP below alone (a heuristic, no bound).
+
+An incumbent every step (the "pattern NLP"), before the MIP solver runs,
+both on :class:`~mdfpyomo.control.kept_nlp.KeptNLP` s solved by cyipopt
+(the binaries relaxed to [0, 1], PyNumero takes no discrete variables):
+
+1. the continuous relaxation (binaries free in [0, 1]).  Its big-M
+   relaxation barely ties u_a to u, so its positions u_a(0..H_c) are the
+   ones the dryer "wants"; they are played as commands through model (1)
+   (the plant's :class:`~mdfpyomo.plant.actuators.Sticky`) from the
+   measured position, which says for each move whether it sticks, slips
+   up or down: a choice of the binaries, with u = those commands as start;
+2. the NLP with the binaries fixed to that choice (held by equal bounds).
+
+If the relaxation fails, the previous step's choice shifted by one move is
+used (all stuck at the first step).  The optimum of 2 is feasible for the
+MINLP.  It is handed to SCIP as a start
+(every variable) and kept if the solver returns nothing better.
+
+Real time: each step gets ``time_limit`` s: the pattern NLP's Ipopt has it
+as ``max_cpu_time`` and the MIP solver has what is left (at least
+``min_solver_s``).  At the limit the best incumbent (the solver's or the
+pattern NLP's, the lower objective) is used; without one the step falls
+back to the shifted previous plan, or holds the last command.  Every step
+records its status, gap, time, source and fallback (:class:`MIPResult`).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pyomo.environ as pyo
+from pyomo.core.expr.numeric_expr import UnaryFunctionExpression
+from pyomo.contrib.solver.solvers.scip.scip_direct import ScipDirect
+from pyomo.core.expr.visitor import ExpressionReplacementVisitor
+
+from mdfpyomo.control.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
+from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, NMPCResult
+from mdfpyomo.model.dryer import DISTURBANCES, DryerConfig
+from mdfpyomo.parameters import Parameters
+from mdfpyomo.plant.actuators import Sticky
+from mdfpyomo.plant.parameters import ActuatorParameters
+from mdfpyomo.stiction.mip import StickSlipConfig, binaries, build_stick_slip, transform
+
+log = logging.getLogger("mdfpyomo.control.mip")
+
+#: Solvers of the MINLP by name.
+MIP_SOLVERS = ("scip", "mindtpy", "pattern")
+#: Fallbacks recorded per step.
+FALLBACKS = ("none", "shifted-plan", "hold")
+
+
+@dataclass(frozen=True)
+class MIPConfig:
+    """The MIP NMPC's solver and model (1) options.
+
+    Attributes
+    ----------
+    solver : ``scip``, ``mindtpy`` or ``pattern`` (the pattern NLP alone).
+    time_limit : limit of one step, s (the paper's 4 s budget).
+    min_solver_s : the least time the MIP solver gets after the pattern NLP, s.
+    pattern_nlp : run the pattern NLP (the incumbent) before the solver.
+    stick : model (1) in the problem (f_s, bounds, bigm or hull).
+    scip : extra SCIP parameters.
+    mindtpy : extra MindtPy options.
+    """
+
+    solver: str = "scip"
+    time_limit: float = 4.0
+    min_solver_s: float = 0.5
+    pattern_nlp: bool = True
+    stick: StickSlipConfig = StickSlipConfig()
+    scip: dict = field(default_factory=dict)
+    mindtpy: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.solver not in MIP_SOLVERS:
+            raise ValueError(f"unknown MIP solver {self.solver!r}; use {', '.join(MIP_SOLVERS)}")
+        if not self.time_limit > 0:
+            raise ValueError(f"the MIP time limit must be > 0 s, got {self.time_limit:g}")
+
+
+@dataclass(frozen=True)
+class MIPResult(NMPCResult):
+    """One MIP NMPC execution: an NMPCResult plus what the MIP solver reported."""
+
+    status: str = ""        # the solver's termination condition
+    gap: float = math.nan   # relative gap |incumbent - bound| / |incumbent|
+    fallback: str = "none"  # none, shifted-plan or hold
+    source: str = ""        # whose solution was applied: solver, pattern-nlp or fallback
+    solver_s: float = math.nan   # wall time of the MIP solver call, s
+    pattern_s: float = math.nan  # wall time of the pattern NLP, s
+    predicted: dict = field(default_factory=dict)  # u_a(0) of the applied plan, %
+
+    @property
+    def columns(self) -> dict:
+        """The time series columns of this step."""
+        return {"mip_status": self.status, "mip_gap": self.gap, "mip_fallback": self.fallback,
+                "mip_source": self.source, "mip_solver_s": self.solver_s,
+                "mip_pattern_s": self.pattern_s,
+                **{f"mip_pred_{i}": self.predicted.get(i, math.nan) for i in FLAPS},
+                "mip_time_limit_hit": self.status == "maxTimeLimit"}
+
+
+class MIPNMPC(NMPC):
+    """Problem (17) with model (1) as disjunctions (see the module docstring).
+
+    Parameters
+    ----------
+    params, cfg, dryer_cfg : as :class:`NMPC`.
+    mip : solver and model (1) options.
+    """
+
+    def __init__(self, params: Parameters, cfg: NMPCConfig = NMPCConfig(),
+                 dryer_cfg: DryerConfig = DryerConfig(), mip: MIPConfig = MIPConfig()):
+        self.params, self.cfg, self.dryer_cfg, self.mip = params, cfg, dryer_cfg, mip
+        self.m = self._build()
+        transform(self.m, self.m.stick, mip.stick)
+        if mip.solver == "scip":
+            atan_as_variables(self.m)
+        self._binaries = binaries(self.m.stick)
+        self._parameters = self._parameter_vars()
+        ys = [y for trio in self._binaries.values() for y in trio]
+        for y in ys:
+            y.domain = pyo.UnitInterval  # PyNumero takes no discrete variables
+        options = {**cfg.ipopt, "max_cpu_time": mip.time_limit}
+        self.relaxed = KeptNLP(self.m, self._parameters, options=options)
+        self.kept = KeptNLP(self.m, self._parameters + ys, options=options)
+        for y in ys:
+            y.domain = pyo.Binary
+        for v in self._parameters:
+            v.fix()  # for the MIP solvers; the kept NLP holds them by its bounds
+        m, d = self.m, self.m.dryer
+        t0 = m.time.first()
+        self._hist_times = [t for t in m.time if t < t0 + d.t_d - 1e-6]
+        self._shift = time_shift_map(self.kept, m.time,
+                                     time_indexed_vars(d, m.time) + [m.s_lo, m.s_hi])
+        self._held = self.kept.primal_indices(self._parameters + ys)
+        self._initialised = False
+        self._last_plan = None
+        self._have_solution = False
+
+    # ------------------------------------------------------------------ build
+    def _applied(self, m, i, k):
+        """The position u_a(min(k, H_c)) of model (1); builds ``m.stick`` on the first call."""
+        H_c = self.cfg.H_c
+        if not hasattr(m, "stick"):
+            # called first from NMPC._build's applied link, once m.u and m.ss exist
+            t0 = m.time.first()
+            m.stick = pyo.Block(doc="model (1): the positions reaching the dryer")
+            build_stick_slip(m.stick, FLAPS, H_c + 1,
+                             command=lambda i, k: m.u[i, k] if k < H_c else getattr(m.ss, i)[0],
+                             start=lambda i: getattr(m.dryer, i)[t0], cfg=self.mip.stick)
+        return m.stick.u_a[i, min(k, H_c)]
+
+    # ------------------------------------------------------------------ solve
+    def solve(self, state: dict, X_history: np.ndarray, positions: dict, u_prev: dict,
+              disturbances: dict, estimates: dict, X_fR: float) -> MIPResult:
+        """One execution; the arguments are those of :meth:`NMPC.solve`."""
+        t_start = time.perf_counter()
+        m, d = self.m, self.m.dryer
+        if not self._initialised:
+            self.initialise(positions, disturbances, estimates)
+            self._start_positions(positions)
+        t0 = m.time.first()
+        d.T_t[t0].fix(state["T_t"])
+        d.X_f[t0].fix(state["X_f"])
+        for i in FLAPS:
+            getattr(d, i)[t0].fix(positions[i])
+            m.u_prev[i].fix(u_prev[i])
+        m.X_fR.fix(X_fR)
+        for name in ("K_f", "K_T", "gamma1"):
+            getattr(d, name).fix(estimates[name])
+        for t, x in zip(self._hist_times, X_history):
+            d.X_hist[t].fix(float(x))
+        for name in DISTURBANCES:
+            value = estimates["X0"] if name == "X0" else disturbances[name]
+            for t in m.time:
+                getattr(d, name)[t].fix(value)
+        pattern = self._pattern_nlp() if self.mip.pattern_nlp else None
+        pattern_s = time.perf_counter() - t_start
+        left = max(self.mip.min_solver_s, self.mip.time_limit - pattern_s)
+        t_solver = time.perf_counter()
+        status, incumbent, bound, found = self._solve_mip(left, start=pattern is not None)
+        solver_s = time.perf_counter() - t_solver
+        source = "solver" if found else ""
+        if pattern is not None and (not found or pattern[0] < incumbent - 1e-9):
+            for v, val in zip(self.kept.variables, pattern[1]):
+                v.set_value(float(val), skip_validation=True)
+            incumbent, found, source = pattern[0], True, "pattern-nlp"
+        wall = time.perf_counter() - t_start
+        gap = (abs(incumbent - bound) / max(abs(incumbent), 1e-10)
+               if found and math.isfinite(bound) else math.nan)
+        stats = SolveStats(success=found, status=0 if found else -1, message=status,
+                           iterations=0, wall_s=wall, ipopt_s=solver_s,
+                           objective=incumbent if found else math.nan)
+        extra = {"status": status, "gap": gap, "solver_s": solver_s, "pattern_s": pattern_s}
+        if found:
+            plan = np.array([[m.u[i, k].value for i in FLAPS] for k in m.moves])
+            self._last_plan = plan
+            self._have_solution = True
+            return MIPResult(u={i: float(plan[0, j]) for j, i in enumerate(FLAPS)},
+                             u_s={i: float(getattr(m.ss, i)[0].value) for i in FLAPS},
+                             X_fs=float(m.ss.X_f[0].value),
+                             T_ins=float(pyo.value(m.ss.T_in[0])), plan=plan, stats=stats,
+                             success=True, fallback="none", source=source, **extra,
+                             predicted={i: float(m.stick.u_a[i, 0].value) for i in FLAPS})
+        if self._last_plan is not None and len(self._last_plan) > 1:
+            self._last_plan = np.vstack([self._last_plan[1:], self._last_plan[-1:]])
+            move, fallback = self._last_plan[0], "shifted-plan"
+        else:
+            move, fallback = np.array([u_prev[i] for i in FLAPS]), "hold"
+        return MIPResult(u={i: float(move[j]) for j, i in enumerate(FLAPS)},
+                         u_s={i: float("nan") for i in FLAPS}, X_fs=float("nan"),
+                         T_ins=float("nan"), plan=self._last_plan, stats=stats, success=False,
+                         fallback=fallback, source="fallback", **extra)
+
+    def _start_positions(self, positions: dict) -> None:
+        """A consistent start for the binaries: every flap at rest (stuck) at its position."""
+        st = self.m.stick
+        for (i, k), (y_stuck, y_up, y_down) in self._binaries.items():
+            st.u_a[i, k].set_value(positions[i])
+            y_stuck.set_value(1)
+            y_up.set_value(0)
+            y_down.set_value(0)
+
+    def _pattern_nlp(self):
+        """Solve with the binaries fixed to the shifted previous choice; (objective, x) or None."""
+        m, H_c = self.m, self.cfg.H_c
+        x_now = self.kept.read_primals()
+        x = x_now[self._shift] if self._have_solution else x_now.copy()
+        x[self._held] = x_now[self._held]
+        for v, val in zip(self.kept.variables, x):
+            v.set_value(float(val), skip_validation=True)
+        relaxed = self.relaxed.solve()
+        if relaxed.success:
+            choice = self._sticky_choice()
+        else:
+            log.info("relaxation failed (%s); shifting the previous choice", relaxed.message)
+            for v, val in zip(self.kept.variables, x):
+                v.set_value(float(val), skip_validation=True)
+            choice = {}
+            for (i, k) in self._binaries:
+                src = self._binaries[i, min(k + 1, H_c)] if self._have_solution else None
+                choice[i, k] = ([round(y.value or 0.0) for y in src] if src is not None
+                                else [1, 0, 0])
+        for key, vals in choice.items():
+            for y, val in zip(self._binaries[key], vals):
+                y.set_value(val)
+        stats = self.kept.solve()
+        if not stats.success:
+            log.info("pattern NLP failed (%s)", stats.message)
+            return None
+        return stats.objective, self.kept.read_primals()
+
+    def _sticky_choice(self) -> dict:
+        """Binaries of model (1) played forward on the relaxation's positions u_a(0..H_c)."""
+        m, H_c, st = self.m, self.cfg.H_c, self.mip.stick
+        choice = {}
+        for i in FLAPS:
+            act = Sticky(ActuatorParameters(f_s=st.f_s, S=0.0, J=0.0, a_min=st.lo, a_max=st.hi))
+            pos = act.reset(getattr(m.dryer, i)[m.time.first()].value)
+            for k in range(H_c + 1):
+                cmd = m.stick.u_a[i, k].value
+                if k < H_c:
+                    m.u[i, k].set_value(cmd)
+                new = act(cmd)
+                choice[i, k] = [1, 0, 0] if new == pos else ([0, 1, 0] if new > pos else [0, 0, 1])
+                m.stick.u_a[i, k].set_value(new)
+                pos = new
+        return choice
+
+    def _solve_mip(self, time_limit: float, start: bool):
+        """Run the chosen solver; returns (status, incumbent, bound, found)."""
+        if self.mip.solver == "scip":
+            return self._solve_scip(time_limit, start)
+        if self.mip.solver == "mindtpy":
+            return self._solve_mindtpy(time_limit)
+        return "pattern", math.nan, -math.inf, False
+
+    def _solve_scip(self, time_limit: float, start: bool):
+        from pyomo.contrib.solver.common.results import SolutionStatus
+
+        opt = _ScipWithStart()
+        res = opt.solve(self.m, time_limit=time_limit, load_solutions=False,
+                        raise_exception_on_nonoptimal_result=False,
+                        warmstart_discrete_vars=start,
+                        solver_options={"display/verblevel": 0, **self.mip.scip})
+        found = res.solution_status in (SolutionStatus.optimal, SolutionStatus.feasible)
+        if found:
+            res.solution_loader.load_vars()
+        incumbent = res.incumbent_objective if res.incumbent_objective is not None else math.nan
+        bound = res.objective_bound if res.objective_bound is not None else -math.inf
+        return res.termination_condition.name, incumbent, bound, found
+
+    def _solve_mindtpy(self, time_limit: float):
+        opts = {"strategy": "OA", "mip_solver": "appsi_highs", "nlp_solver": "cyipopt",
+                "time_limit": time_limit, "heuristic_nonconvex": True,
+                "nlp_solver_args": {"options": {"print_level": 0, "sb": "yes",
+                                                "max_cpu_time": time_limit}},
+                **self.mip.mindtpy}
+        core = logging.getLogger("pyomo.core")
+        level = core.level
+        # MindtPy loads Ipopt's points, a hair outside some bounds, with a
+        # warning per variable
+        core.setLevel(logging.ERROR)
+        try:
+            res = pyo.SolverFactory("mindtpy").solve(self.m, **opts)
+        except Exception as exc:  # a failed subsolver inside MindtPy is a failed step
+            log.warning("MindtPy failed: %s", exc)
+            return f"error: {type(exc).__name__}", math.nan, -math.inf, False
+        finally:
+            core.setLevel(level)
+        tc = res.solver.termination_condition
+        ub = res.problem.upper_bound
+        found = (ub is not None and math.isfinite(ub)
+                 and all(v.value is not None for v in self.m.u.values()))
+        return str(tc), ub if found else math.nan, res.problem.lower_bound, found
+
+
+def mip_summary(ts, mip: MIPConfig) -> dict:
+    """Counts of a run's MIP steps from the time series' ``mip_*`` columns."""
+    gaps = ts["mip_gap"].to_numpy(dtype=float)
+    finite = gaps[np.isfinite(gaps)]
+    return {
+        "solver": mip.solver, "time_limit_s": mip.time_limit,
+        "transformation": mip.stick.transformation,
+        "steps": int(len(ts)),
+        "time_limit_hits": int(ts["mip_time_limit_hit"].astype(bool).sum()),
+        "statuses": {str(k): int(v) for k, v in ts["mip_status"].value_counts().items()},
+        "fallbacks": {f: int((ts["mip_fallback"] == f).sum()) for f in FALLBACKS},
+        "gap_mean": float(finite.mean()) if finite.size else None,
+        "gap_max": float(finite.max()) if finite.size else None,
+        "steps_with_gap": int(finite.size),
+    }
+
+
+class _ScipWithStart(ScipDirect):
+    """scip_direct whose start (``warmstart_discrete_vars``) gives every variable.
+
+    Pyomo's start gives SCIP the integer variables only; here the continuous
+    ones of the current Pyomo values too (the pattern NLP's feasible point),
+    as a partial solution SCIP completes and checks.
+    """
+
+    def _mipstart(self):
+        sol = self._solver_model.createPartialSol()
+        for pyomo_var, scip_var in self._pyomo_var_to_solver_var_map.items():
+            if pyomo_var.value is not None and not pyomo_var.fixed:
+                sol[scip_var] = pyomo_var.value
+        self._solver_model.addSol(sol)
+
+
+class _AtanReplacer(ExpressionReplacementVisitor):
+    """Replaces every atan(x) node by the Var that ``new(x)`` returns."""
+
+    def __init__(self, new):
+        super().__init__(descend_into_named_expressions=False, remove_named_expressions=False)
+        self._new = new
+
+    def exitNode(self, node, data):
+        node = super().exitNode(node, data)
+        if isinstance(node, UnaryFunctionExpression) and node.getname() == "atan":
+            return self._new(node.args[0])
+        return node
+
+
+def atan_as_variables(model) -> int:
+    """Replace each atan(x) of ``model``'s active components by w, sin(w) = x cos(w).
+
+    w is bounded to (-pi/2, pi/2) (less 1e-6) and starts at atan(x) of the
+    current values.  Returns the number of atan terms replaced.
+    """
+    model.atan_w = pyo.VarList(bounds=(-0.5 * math.pi + 1e-6, 0.5 * math.pi - 1e-6),
+                               doc="w = atan(x), rad")
+    model.atan_eqn = pyo.ConstraintList(doc="sin(w) = x cos(w), i.e. tan(w) = x")
+
+    def new(x):
+        w = model.atan_w.add()
+        try:
+            w.set_value(math.atan(pyo.value(x)))
+        except (ValueError, TypeError, ZeroDivisionError):
+            w.set_value(0.0)
+        model.atan_eqn.add(pyo.sin(w) == x * pyo.cos(w))
+        return w
+
+    walker = _AtanReplacer(new)
+    for e in list(model.component_data_objects(pyo.Expression, descend_into=True)):
+        e.set_value(walker.walk_expression(e.expr))
+    for c in list(model.component_data_objects(pyo.Constraint, active=True, descend_into=True)):
+        if c.parent_component() is not model.atan_eqn:
+            c.set_value(walker.walk_expression(c.expr))
+    for o in model.component_data_objects(pyo.Objective, active=True, descend_into=True):
+        o.set_value(walker.walk_expression(o.expr))
+    return len(model.atan_w)
