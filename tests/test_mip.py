@@ -78,3 +78,77 @@ def test_big_m_values_follow_from_the_bounds():
     assert ms[m.b.down["a", 0].follow_eqn] == pytest.approx((-100.0, 100.0))
     with pytest.raises(ValueError, match="transformation"):
         StickSlipConfig(transformation="cuts")
+
+
+# --------------------------------------------------------------- the MIP NMPC
+def _mip_loop(solver, duration, time_limit):
+    from mdfpyomo.control.mip_nmpc import MIPConfig
+    from mdfpyomo.loop.runner import LoopConfig, run_loop
+    from mdfpyomo.parameters import load_parameters
+
+    cfg = LoopConfig(method="mip", duration=duration, progress=False,
+                     mip=MIPConfig(solver=solver, time_limit=time_limit))
+    return run_loop(cfg, load_parameters())
+
+
+def _check_mip_loop(r, steps):
+    ts = r.timeseries
+    assert len(ts) == steps
+    assert (ts["mip_status"].astype(str) != "").all()
+    ok = ts["mip_fallback"] == "none"
+    assert ok.all()  # the pattern NLP gives an incumbent at every step
+    # model (1) in the problem predicts what the plant's sticky flaps do with
+    # the move sent (eps = 1e-3 keeps the solvers' 1e-6 off the band edge)
+    for i in ("a_c", "a_f"):
+        assert ts.loc[ok, f"{i}_pos"].to_numpy() == pytest.approx(
+            ts.loc[ok, f"mip_pred_{i}"].to_numpy(), abs=1e-4)
+    mip = r.metrics["mip"]
+    assert mip["steps"] == steps and sum(mip["fallbacks"].values()) == steps
+    assert sum(mip["statuses"].values()) == steps
+    assert mip["time_limit_hits"] == int(ts["mip_time_limit_hit"].sum())
+
+
+def test_mip_closed_loop_with_scip_predicts_the_sticky_plant():
+    pytest.importorskip("pyscipopt")
+    _check_mip_loop(_mip_loop("scip", 10.0, 0.5), 2)
+
+
+@pytest.mark.slow
+def test_mip_closed_loop_with_mindtpy():
+    _check_mip_loop(_mip_loop("mindtpy", 20.0, 2.0), 4)
+
+
+def test_time_limit_without_incumbent_falls_back_to_the_plan_then_holds():
+    pytest.importorskip("pyscipopt")
+    import dataclasses
+
+    from mdfpyomo.control.mip_nmpc import MIPConfig, MIPNMPC
+    from mdfpyomo.loop.model_plant import ModelPlant
+    from mdfpyomo.parameters import load_parameters
+
+    P = load_parameters()
+    OP = P.operating
+    dist = {"q_f": OP.q_f, "T_amb": OP.T_amb, "W_amb": OP.W_amb, "T_hot": OP.T_hot}
+    est = {"X0": OP.X0, "gamma1": P.dryer.gamma1, "K_f": P.dryer.K_f, "K_T": P.dryer.K_T}
+    plant = ModelPlant(P, {"a_c": OP.a_c, "a_f": OP.a_f, **dist, "X0": OP.X0})
+    pos = {"a_c": OP.a_c, "a_f": OP.a_f}
+    plant.step(pos, {**dist, "X0": OP.X0})
+    ctl = MIPNMPC(P, mip=MIPConfig(solver="scip", time_limit=1.0))
+
+    def step(u_prev):
+        tv = plant.true_values()
+        return ctl.solve({"T_t": tv["T_t"], "X_f": tv["X_f"]},
+                         plant.X_history(ctl.history_offsets()), pos, u_prev, dist, est, 11.0)
+
+    first = step(pos)
+    assert first.success and first.fallback == "none" and first.plan.shape == (10, 2)
+    # no pattern NLP and 1 ms for SCIP: no incumbent, a real time-limit hit
+    ctl.mip = dataclasses.replace(ctl.mip, pattern_nlp=False, time_limit=1e-3,
+                                  min_solver_s=1e-3)
+    late = step(first.u)
+    assert not late.success and late.status == "maxTimeLimit"
+    assert late.fallback == "shifted-plan" and late.columns["mip_time_limit_hit"]
+    assert [late.u["a_c"], late.u["a_f"]] == pytest.approx(list(first.plan[1]))
+    ctl._last_plan = None  # as before any solution: nothing to shift
+    held = step(late.u)
+    assert held.fallback == "hold" and held.u == pytest.approx(late.u)
