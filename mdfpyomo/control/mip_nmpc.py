@@ -19,7 +19,7 @@ Solvers (``MIPConfig.solver``):
     SCIP through Pyomo's ``scip_direct`` (pyomo.contrib.solver) on the
     full MINLP: spatial branch and bound over the nonconvex collocated
     dryer and the binaries.  Log off (``display/verblevel 0``: a full
-    output pipe can deadlock the process, docs/design.md).  The previous
+    output pipe can deadlock the process, docs/mip.md).  The previous
     step's binaries, shifted by one move, are given as a partial start.
 ``mindtpy``
     Outer approximation (MindtPy, ``strategy OA``): a MILP master problem
