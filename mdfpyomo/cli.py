@@ -174,9 +174,11 @@ def _add_fit(sub) -> None:
 
 def _add_loop(sub) -> None:
     p = sub.add_parser("loop", help="run MHE + NMPC in closed loop against the plant")
-    p.add_argument("--method", choices=("perfect", "nocomp", "mip"), default="perfect",
+    p.add_argument("--method", choices=("perfect", "nocomp", "mip", "tanh-model"),
+                   default="perfect",
                    help="perfect flaps, sticky flaps without compensation, or sticky flaps "
-                        "with model (1) in the NMPC as a MINLP (docs/mip.md)")
+                        "with model (1) in the NMPC as a MINLP, or with the smoothed model "
+                        "(2)-(3) as constraints (docs/mip.md)")
     p.add_argument("--scenario", choices=("steps", "noise"), default="steps",
                    help="disturbance scenario of the plant (default: steps)")
     p.add_argument("--duration", type=number, default=None, metavar="S",
@@ -200,6 +202,8 @@ def _add_loop(sub) -> None:
                    help="time limit of one MIP solve, s (default 4)")
     p.add_argument("--mip-transformation", choices=("bigm", "hull"), default="bigm",
                    help="GDP transformation of model (1) (default bigm)")
+    p.add_argument("--tau", type=number, default=20.0, metavar="PER_PERCENT",
+                   help="sharpness tau of (3) for --method tanh-model, 1/%% (default 20)")
     p.set_defaults(func=_run_loop)
 
 
@@ -215,7 +219,7 @@ def _run_loop(args) -> int:
     params = load_parameters(args.params)
     cfg = LoopConfig(method=args.method, scenario=args.scenario, duration=args.duration,
                      seed=args.seed, progress=not args.quiet, faults=faults, fault_sizes=sizes,
-                     mip=_mip_config(args))
+                     mip=_mip_config(args), tanh=_tanh_config(args))
     result = run_loop(cfg, params)
     out = write_run(result, args.out, title=f"{args.method}, {args.scenario}")
     m = result.metrics
@@ -239,6 +243,15 @@ def _mip_config(args):
 
     return MIPConfig(solver=args.solver, time_limit=args.mip_time_limit,
                      stick=StickSlipConfig(transformation=args.mip_transformation))
+
+
+def _tanh_config(args):
+    """``--tau`` -> TanhModelConfig."""
+    if not args.tau > 0:
+        raise UsageError(f"--tau must be positive, got {args.tau:g}")
+    from mdfpyomo.stiction.tanh_model import TanhModelConfig
+
+    return TanhModelConfig(tau=args.tau)
 
 
 def _faults(args):

@@ -110,12 +110,13 @@ def _check_mip_loop(r, steps):
 
 def test_mip_closed_loop_with_scip_predicts_the_sticky_plant():
     pytest.importorskip("pyscipopt")
-    _check_mip_loop(_mip_loop("scip", 10.0, 0.5), 2)
+    # the default 4 s: the pattern NLP has it as max_cpu_time, ample on a loaded machine
+    _check_mip_loop(_mip_loop("scip", 10.0, 4.0), 2)
 
 
 @pytest.mark.slow
 def test_mip_closed_loop_with_mindtpy():
-    _check_mip_loop(_mip_loop("mindtpy", 20.0, 2.0), 4)
+    _check_mip_loop(_mip_loop("mindtpy", 20.0, 4.0), 4)
 
 
 def test_time_limit_without_incumbent_falls_back_to_the_plan_then_holds():
@@ -152,3 +153,32 @@ def test_time_limit_without_incumbent_falls_back_to_the_plan_then_holds():
     ctl._last_plan = None  # as before any solution: nothing to shift
     held = step(late.u)
     assert held.fallback == "hold" and held.u == pytest.approx(late.u)
+
+
+# --------------------------------------------------------- the tanh model (2)-(3)
+def test_tanh_model_approaches_model_1_for_a_sharp_tau():
+    from mdfpyomo.stiction.tanh_model import TanhModelConfig, build_tanh_model
+
+    # every step at least 0.25 % from the band edge: tanh(tau 0.25) = 1 - 4e-9
+    # at tau = 40 / %, so (2)-(3) give model (1) to ~1e-8 %; at tau = 2 / %
+    # (the smooth end) the small steps leak through
+    cmds = [30.2, 29.8, 31.0, 31.2, 30.0, 35.0, 34.8, 34.0, 34.25]
+    assert len(set(_plant(cmds))) == 4
+    for tau, close in ((40.0, True), (2.0, False)):
+        m = pyo.ConcreteModel()
+        m.K = pyo.RangeSet(0, len(cmds) - 1)
+        m.u = pyo.Var(m.K, initialize=lambda m, k: cmds[k])
+        m.u.fix()
+        m.b = pyo.Block()
+        build_tanh_model(m.b, ["a"], len(cmds), lambda i, k: m.u[k], lambda i: 30.0,
+                         TanhModelConfig(f_s=PP.actuators.f_s, tau=tau))
+        m.obj = pyo.Objective(expr=0.0)
+        res = pyo.SolverFactory("cyipopt").solve(m, options={"print_level": 0, "tol": 1e-10})
+        assert pyo.check_optimal_termination(res)
+        got = [m.b.u_a["a", k].value for k in m.K]
+        if close:
+            assert got == pytest.approx(_plant(cmds), abs=1e-5)
+        else:
+            assert max(abs(g - p) for g, p in zip(got, _plant(cmds))) > 0.05
+    with pytest.raises(ValueError, match="too sharp"):
+        TanhModelConfig(tau=100.0)

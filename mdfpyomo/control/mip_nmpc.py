@@ -177,16 +177,8 @@ class MIPNMPC(NMPC):
 
     # ------------------------------------------------------------------ build
     def _applied(self, m, i, k):
-        """The position u_a(min(k, H_c)) of model (1); builds ``m.stick`` on the first call."""
-        H_c = self.cfg.H_c
-        if not hasattr(m, "stick"):
-            # called first from NMPC._build's applied link, once m.u and m.ss exist
-            t0 = m.time.first()
-            m.stick = pyo.Block(doc="model (1): the positions reaching the dryer")
-            build_stick_slip(m.stick, FLAPS, H_c + 1,
-                             command=lambda i, k: m.u[i, k] if k < H_c else getattr(m.ss, i)[0],
-                             start=lambda i: getattr(m.dryer, i)[t0], cfg=self.mip.stick)
-        return m.stick.u_a[i, min(k, H_c)]
+        """The position u_a(min(k, H_c)) of model (1)."""
+        return modelled_position(m, self.cfg.H_c, i, k, build_stick_slip, self.mip.stick)
 
     # ------------------------------------------------------------------ solve
     def solve(self, state: dict, X_history: np.ndarray, positions: dict, u_prev: dict,
@@ -351,6 +343,23 @@ class MIPNMPC(NMPC):
         found = (ub is not None and math.isfinite(ub)
                  and all(v.value is not None for v in self.m.u.values()))
         return str(tc), ub if found else math.nan, res.problem.lower_bound, found
+
+
+def modelled_position(m, H_c: int, i: str, k: int, build, cfg):
+    """u_a(min(k, H_c)) of an actuator model in block ``m.stick``, built on the first call.
+
+    ``build(b, flaps, n_moves, command, start, cfg)`` adds the model's
+    positions ``b.u_a[i, k]`` for the commands u(0..H_c-1) and u_s as move
+    H_c, from the measured position at t0.  Called by an NMPC's
+    ``_applied`` from inside :meth:`NMPC._build`, once m.u and m.ss exist.
+    """
+    if not hasattr(m, "stick"):
+        t0 = m.time.first()
+        m.stick = pyo.Block(doc="actuator model: the positions reaching the dryer")
+        build(m.stick, FLAPS, H_c + 1,
+              command=lambda i, k: m.u[i, k] if k < H_c else getattr(m.ss, i)[0],
+              start=lambda i: getattr(m.dryer, i)[t0], cfg=cfg)
+    return m.stick.u_a[i, min(k, H_c)]
 
 
 def mip_summary(ts, mip: MIPConfig) -> dict:

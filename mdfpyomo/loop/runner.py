@@ -21,7 +21,9 @@ plant's flaps stick, model (1); the controller does not know it), ``mip``
 (the flaps stick and the controller's problem contains model (1) as
 disjunctions, :mod:`mdfpyomo.control.mip_nmpc`; each step's MIP status,
 gap and fallback are columns ``mip_*`` and counted under ``mip`` in the
-metrics).
+metrics); ``tanh-model`` (the flaps stick and the controller's problem
+contains the smoothed model (2)-(3) of the paper's reference [8],
+:mod:`mdfpyomo.control.tanh_nmpc`).
 
 Sensor faults (``LoopConfig.faults``, :mod:`mdfpyomo.loop.faults`) act on
 the measurements between the plant and the MHE; the time series records
@@ -44,6 +46,7 @@ import pandas as pd
 from mdfpyomo import interrupt
 from mdfpyomo.control.mip_nmpc import MIPConfig, MIPNMPC, mip_summary
 from mdfpyomo.control.nmpc import NMPC, NMPCConfig
+from mdfpyomo.control.tanh_nmpc import TanhNMPC
 from mdfpyomo.estimation.mhe import MHE, MHEConfig
 from mdfpyomo.loop.faults import FAULT_SIGNALS, FaultInjector, FaultSizes, fault_summary
 from mdfpyomo.loop.metrics import loop_metrics
@@ -51,11 +54,12 @@ from mdfpyomo.parameters import OperatingPoint, Parameters, load_parameters
 from mdfpyomo.plant.disturbances import scenario_table
 from mdfpyomo.plant.parameters import PlantParameters, load_plant_parameters
 from mdfpyomo.plant.simulator import Plant
+from mdfpyomo.stiction.tanh_model import TanhModelConfig
 
 log = logging.getLogger("mdfpyomo.loop")
 
 #: Methods of this runner and the plant actuator each one uses.
-METHODS = {"perfect": "perfect", "nocomp": "sticky", "mip": "sticky"}
+METHODS = {"perfect": "perfect", "nocomp": "sticky", "mip": "sticky", "tanh-model": "sticky"}
 MEASURED = ("q_f", "T_amb", "W_amb", "T_hot")
 
 
@@ -77,6 +81,7 @@ class LoopConfig:
     faults : sensor faults (:class:`mdfpyomo.loop.faults.Fault`).
     fault_sizes : their spike and drift sizes.
     mip : solver and model (1) options of method ``mip``.
+    tanh : f_s and tau of method ``tanh-model``.
     """
 
     method: str = "perfect"
@@ -91,6 +96,7 @@ class LoopConfig:
     faults: tuple = ()
     fault_sizes: FaultSizes = FaultSizes()
     mip: MIPConfig = field(default_factory=MIPConfig)
+    tanh: TanhModelConfig = field(default_factory=TanhModelConfig)
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -148,7 +154,12 @@ def run_loop(cfg: LoopConfig, params: Parameters,
                                   nc.w_Tref, nc.w_sum, d0)
     y = plant.initialise(a_c0, a_f0, d0)
     t_build = time.perf_counter()
-    nmpc = MIPNMPC(params, cfg.nmpc, mip=cfg.mip) if cfg.method == "mip" else NMPC(params, cfg.nmpc)
+    if cfg.method == "mip":
+        nmpc = MIPNMPC(params, cfg.nmpc, mip=cfg.mip)
+    elif cfg.method == "tanh-model":
+        nmpc = TanhNMPC(params, cfg.nmpc, tanh=cfg.tanh)
+    else:
+        nmpc = NMPC(params, cfg.nmpc)
     kept = getattr(nmpc, "kept", None)  # the MIP NMPC has no kept NLP
     mhe = MHE(params, cfg.mhe)
     build_s = time.perf_counter() - t_build
