@@ -144,6 +144,8 @@ class MIPNMPC(NMPC):
     ----------
     params, cfg, dryer_cfg : as :class:`NMPC`.
     mip : solver and model (1) options.
+
+    ``kept`` is the pattern NLP (binaries held), ``relaxed`` the relaxation.
     """
 
     def __init__(self, params: Parameters, cfg: NMPCConfig = NMPCConfig(),

@@ -160,7 +160,6 @@ def run_loop(cfg: LoopConfig, params: Parameters,
         nmpc = TanhNMPC(params, cfg.nmpc, tanh=cfg.tanh)
     else:
         nmpc = NMPC(params, cfg.nmpc)
-    kept = getattr(nmpc, "kept", None)  # the MIP NMPC has no kept NLP
     mhe = MHE(params, cfg.mhe)
     build_s = time.perf_counter() - t_build
     positions = {"a_c": y["a_c_pos"], "a_f": y["a_f_pos"]}
@@ -182,12 +181,11 @@ def run_loop(cfg: LoopConfig, params: Parameters,
         if not r_m.success:
             log.warning("t=%g s: MHE failed (%s); keeping its previous estimates",
                         5.0 * k, r_m.stats.message)
-        if k in cfg.fail_steps and kept is not None:
-            kept.options["max_iter"] = 0
+        if k in cfg.fail_steps:
+            nmpc.kept.options["max_iter"] = 0
         r = nmpc.solve(r_m.state, mhe.X_history(nmpc.history_offsets()), positions, u_prev,
                        measured, r_m.estimates, float(row_sc["X_fR"]))
-        if kept is not None:
-            kept.options["max_iter"] = cfg.nmpc.ipopt.get("max_iter", 200)
+        nmpc.kept.options["max_iter"] = cfg.nmpc.ipopt.get("max_iter", 200)
         if not r.success:
             log.warning("t=%g s: NMPC failed (%s); applying the next move of the previous plan",
                         5.0 * k, r.stats.message)
