@@ -134,7 +134,8 @@ def test_time_limit_without_incumbent_falls_back_to_the_plan_then_holds():
     plant = ModelPlant(P, {"a_c": OP.a_c, "a_f": OP.a_f, **dist, "X0": OP.X0})
     pos = {"a_c": OP.a_c, "a_f": OP.a_f}
     plant.step(pos, {**dist, "X0": OP.X0})
-    ctl = MIPNMPC(P, mip=MIPConfig(solver="scip", time_limit=1.0))
+    # 4 s: the pattern NLP's max_cpu_time, ample on a loaded machine
+    ctl = MIPNMPC(P, mip=MIPConfig(solver="scip", time_limit=4.0))
 
     def step(u_prev):
         tv = plant.true_values()

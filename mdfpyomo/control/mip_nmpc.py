@@ -19,8 +19,12 @@ Solvers (``MIPConfig.solver``):
     SCIP through Pyomo's ``scip_direct`` (pyomo.contrib.solver) on the
     full MINLP: spatial branch and bound over the nonconvex collocated
     dryer and the binaries.  Log off (``display/verblevel 0``: a full
-    output pipe can deadlock the process, docs/mip.md).  The previous
-    step's binaries, shifted by one move, are given as a partial start.
+    output pipe can deadlock the process, docs/mip.md).  The pattern NLP's
+    point (below) is given as a start.  SCIP has no arctangent (the
+    wet-bulb temperature uses four per time point): in this mode each
+    atan(x) is replaced by a variable w in (-pi/2, pi/2) with
+    sin(w) = x cos(w), the same set since cos(w) > 0 there
+    (:func:`atan_as_variables`); the pattern NLP sees the same model.
 ``mindtpy``
     Outer approximation (MindtPy, ``strategy OA``): a MILP master problem
     of linearisations solved by HiGHS (``appsi_highs``), NLP subproblems
@@ -291,7 +295,8 @@ class MIPNMPC(NMPC):
             pos = act.reset(getattr(m.dryer, i)[m.time.first()].value)
             for k in range(H_c + 1):
                 cmd = m.stick.u_a[i, k].value
-                if k < H_c:
+                if k < H_c:  # a command within the NMPC's flap limits
+                    cmd = min(max(cmd, self.cfg.u_min), self.cfg.u_max)
                     m.u[i, k].set_value(cmd)
                 new = act(cmd)
                 choice[i, k] = [1, 0, 0] if new == pos else ([0, 1, 0] if new > pos else [0, 0, 1])
