@@ -49,7 +49,8 @@ EPILOG = ("Run `mdfpyomo COMMAND --help` for the options of a command (table in 
 LOOP_FILES = ("timeseries.csv", "metrics.json", "figure.png")
 #: ``loop --method`` (mdfpyomo.loop.runner.METHODS, kept here so that a bad
 #: command line does not wait for Pyomo; a test checks they agree).
-LOOP_METHODS = ("perfect", "nocomp", "ext-windup", "mpc-windup", "db-penalty")
+LOOP_METHODS = ("perfect", "nocomp", "ext-windup", "mpc-windup", "db-penalty", "mip",
+                "tanh-model")
 
 
 class UsageError(ValueError):
@@ -183,7 +184,9 @@ def _add_loop(sub) -> None:
                    help="perfect flaps; or sticky flaps without compensation (nocomp), with the "
                         "windup compensator (18) (ext-windup), the MPC-aware windup (19)-(21) "
                         "(mpc-windup) or the deadband penalty (22)-(24) (db-penalty) "
-                        "(docs/compensation.md)")
+                        "(docs/compensation.md); or with model (1) in the NMPC as a MINLP "
+                        "(mip) or the smoothed model (2)-(3) as constraints (tanh-model) "
+                        "(docs/mip.md)")
     _add_compensation_options(p)
     p.add_argument("--scenario", choices=("steps", "noise"), default="steps",
                    help="disturbance scenario of the plant (default: steps)")
@@ -201,6 +204,15 @@ def _add_loop(sub) -> None:
                    help="height of a spike fault, in noise deviations of the signal (default 60)")
     p.add_argument("--drift-rate", type=number, default=None, metavar="SIGMAS_PER_MIN",
                    help="rate of a drift fault, noise deviations per minute (default 4)")
+    p.add_argument("--solver", choices=("scip", "mindtpy", "pattern"), default="scip",
+                   help="MINLP solver of --method mip (default scip; pattern: the "
+                        "relaxation-and-pattern NLP heuristic alone)")
+    p.add_argument("--mip-time-limit", type=number, default=4.0, metavar="S",
+                   help="time limit of one MIP solve, s (default 4)")
+    p.add_argument("--mip-transformation", choices=("bigm", "hull"), default="bigm",
+                   help="GDP transformation of model (1) (default bigm)")
+    p.add_argument("--tanh-tau", type=number, default=20.0, metavar="PER_PERCENT",
+                   help="sharpness tau of (3) for --method tanh-model, 1/%% (default 20)")
     p.set_defaults(func=_run_loop)
 
 
@@ -217,7 +229,7 @@ def _run_loop(args) -> int:
     comp = _compensation(args)
     cfg = LoopConfig(method=args.method, scenario=args.scenario, duration=args.duration,
                      seed=args.seed, progress=not args.quiet, faults=faults, fault_sizes=sizes,
-                     compensation=comp)
+                     compensation=comp, mip=_mip_config(args), tanh=_tanh_config(args))
     result = run_loop(cfg, params)
     out = write_run(result, args.out, title=f"{args.method}, {args.scenario}")
     m = result.metrics
@@ -252,6 +264,26 @@ def _compensation(args):
             raise ParameterError(f"--set {text!r}: expected NAME=VALUE")
         overrides[name.strip()] = value.strip()
     return load_compensation(args.compensation, overrides)
+
+
+def _mip_config(args):
+    """``--solver``, ``--mip-time-limit``, ``--mip-transformation`` -> MIPConfig."""
+    if not args.mip_time_limit > 0:
+        raise UsageError(f"--mip-time-limit must be positive, got {args.mip_time_limit:g}")
+    from mdfpyomo.control.mip_nmpc import MIPConfig
+    from mdfpyomo.stiction.mip import StickSlipConfig
+
+    return MIPConfig(solver=args.solver, time_limit=args.mip_time_limit,
+                     stick=StickSlipConfig(transformation=args.mip_transformation))
+
+
+def _tanh_config(args):
+    """``--tanh-tau`` -> TanhModelConfig."""
+    if not args.tanh_tau > 0:
+        raise UsageError(f"--tanh-tau must be positive, got {args.tanh_tau:g}")
+    from mdfpyomo.stiction.tanh_model import TanhModelConfig
+
+    return TanhModelConfig(tau=args.tanh_tau)
 
 
 def _faults(args):

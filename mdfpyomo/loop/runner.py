@@ -20,7 +20,12 @@ Methods (docs/compensation.md): ``perfect`` (the plant's flaps are
 perfect); with the sticky flaps of model (1): ``nocomp`` (the controller
 does not know it), ``ext-windup`` (the compensator (18) between the NMPC
 and the flaps, the NMPC unaware), ``mpc-windup`` (the NMPC carries (19)-(21)
-and sends chi) and ``db-penalty`` (the NMPC's cost carries (22)-(24)).
+and sends chi) and ``db-penalty`` (the NMPC's cost carries (22)-(24));
+``mip`` (the controller's problem contains model (1) as disjunctions,
+:mod:`mdfpyomo.control.mip_nmpc`; each step's MIP status, gap and fallback
+are columns ``mip_*`` and counted under ``mip`` in the metrics) and
+``tanh-model`` (the controller's problem contains the smoothed model
+(2)-(3) of the paper's reference [8], :mod:`mdfpyomo.control.tanh_nmpc`).
 The columns ``u_a_c``, ``u_a_f`` hold the NMPC's decision u(0); ``a_c_cmd``,
 ``a_f_cmd`` what reached the actuator (they differ for the windups).
 
@@ -44,7 +49,9 @@ import numpy as np
 import pandas as pd
 
 from mdfpyomo import interrupt
+from mdfpyomo.control.mip_nmpc import MIPConfig, MIPNMPC, mip_summary
 from mdfpyomo.control.nmpc import NMPC, NMPCConfig
+from mdfpyomo.control.tanh_nmpc import TanhNMPC
 from mdfpyomo.estimation.mhe import MHE, MHEConfig
 from mdfpyomo.loop.faults import FAULT_SIGNALS, FaultInjector, FaultSizes, fault_summary
 from mdfpyomo.loop.metrics import loop_metrics
@@ -54,15 +61,19 @@ from mdfpyomo.plant.parameters import PlantParameters, load_plant_parameters
 from mdfpyomo.plant.simulator import Plant
 from mdfpyomo.stiction.settings import CompensationConfig
 from mdfpyomo.stiction.windup import ExternalWindup
+from mdfpyomo.stiction.tanh_model import TanhModelConfig
 
 log = logging.getLogger("mdfpyomo.loop")
 
 #: Methods of this runner and the plant actuator each one uses.
 METHODS = {"perfect": "perfect", "nocomp": "sticky", "ext-windup": "sticky",
-           "mpc-windup": "sticky", "db-penalty": "sticky"}
-#: The compensation inside the NMPC of each method.
+           "mpc-windup": "sticky", "db-penalty": "sticky", "mip": "sticky",
+           "tanh-model": "sticky"}
+#: The compensation inside the NMPC of each method (mip and tanh-model put
+#: their own stiction model in the flap link instead).
 NMPC_COMPENSATION = {"perfect": "none", "nocomp": "none", "ext-windup": "none",
-                     "mpc-windup": "mpc-windup", "db-penalty": "db-penalty"}
+                     "mpc-windup": "mpc-windup", "db-penalty": "db-penalty",
+                     "mip": "none", "tanh-model": "none"}
 MEASURED = ("q_f", "T_amb", "W_amb", "T_hot")
 
 
@@ -85,6 +96,8 @@ class LoopConfig:
     fault_sizes : their spike and drift sizes.
     compensation : settings of the compensators (K, tau, mu, ...); its
         ``method`` is set from ``method`` (:data:`NMPC_COMPENSATION`).
+    mip : solver and model (1) options of method ``mip``.
+    tanh : f_s and tau of method ``tanh-model``.
     """
 
     method: str = "perfect"
@@ -99,6 +112,8 @@ class LoopConfig:
     faults: tuple = ()
     fault_sizes: FaultSizes = FaultSizes()
     compensation: CompensationConfig = field(default_factory=CompensationConfig)
+    mip: MIPConfig = field(default_factory=MIPConfig)
+    tanh: TanhModelConfig = field(default_factory=TanhModelConfig)
 
     def __post_init__(self):
         if self.method not in METHODS:
@@ -161,7 +176,12 @@ def run_loop(cfg: LoopConfig, params: Parameters,
                                   nc.w_Tref, nc.w_sum, d0)
     y = plant.initialise(a_c0, a_f0, d0)
     t_build = time.perf_counter()
-    nmpc = NMPC(params, cfg.nmpc_config())
+    if cfg.method == "mip":
+        nmpc = MIPNMPC(params, cfg.nmpc_config(), mip=cfg.mip)
+    elif cfg.method == "tanh-model":
+        nmpc = TanhNMPC(params, cfg.nmpc_config(), tanh=cfg.tanh)
+    else:
+        nmpc = NMPC(params, cfg.nmpc_config())
     windup = ({i: ExternalWindup(cfg.compensation.windup, nc.u_min, nc.u_max)
                for i in ("a_c", "a_f")} if cfg.method == "ext-windup" else None)
     mhe = MHE(params, cfg.mhe)
@@ -193,6 +213,8 @@ def run_loop(cfg: LoopConfig, params: Parameters,
         if not r.success:
             log.warning("t=%g s: NMPC failed (%s); applying the next move of the previous plan",
                         5.0 * k, r.stats.message)
+        # the NMPC's own move (a controller without a compensation reports none)
+        decision = r.decision if r.decision is not None else r.u
         cmd = r.u if windup is None else {i: windup[i](v) for i, v in r.u.items()}
         y_next = plant.step(cmd["a_c"], cmd["a_f"], _plant_disturbances(row_sc))
         if windup is not None:
@@ -201,7 +223,7 @@ def run_loop(cfg: LoopConfig, params: Parameters,
         truth = plant.true_values()
         rows.append({
             "time_s": 5.0 * k, "a_c_cmd": cmd["a_c"], "a_f_cmd": cmd["a_f"],
-            "u_a_c": r.decision["a_c"], "u_a_f": r.decision["a_f"],
+            "u_a_c": decision["a_c"], "u_a_f": decision["a_f"],
             "a_c_pos": y_next["a_c_pos"], "a_f_pos": y_next["a_f_pos"],
             # the log convention: disturbances that held over the sample
             # starting at t_k, outputs measured at t_k
@@ -219,11 +241,12 @@ def run_loop(cfg: LoopConfig, params: Parameters,
             "mhe_ipopt_s": r_m.stats.ipopt_s, "mhe_iter": r_m.stats.iterations,
             **{f"fault_{s}": injected.get(s, -1) for s in FAULT_SIGNALS},
             **{f"flag_{s}": r_m.flags.get(s, "") for s in FAULT_SIGNALS},
+            **getattr(r, "columns", {}),
         })
         X_f_true = truth["X_f"]
         positions = {"a_c": y_next["a_c_pos"], "a_f": y_next["a_f_pos"]}
         measured = {k2: y_next[k2] for k2 in MEASURED}
-        u_prev = dict(r.decision)  # the NMPC's own last move, before any compensator
+        u_prev = dict(decision)  # the NMPC's own last move, before any compensator
         y = y_next
         if cfg.progress and (k + 1) % 60 == 0:
             recent = rows[-60:]
@@ -237,6 +260,8 @@ def run_loop(cfg: LoopConfig, params: Parameters,
     metrics = loop_metrics(ts, events, cfg.deadline)
     metrics["build_s"] = build_s
     metrics["faults"] = fault_summary(cfg.faults, ts)
+    if cfg.method == "mip":
+        metrics["mip"] = mip_summary(ts, cfg.mip)
     return LoopResult(timeseries=ts, metrics=metrics, events=events)
 
 

@@ -1,0 +1,185 @@
+"""The mixed-integer stick-slip model (1) and the MIP NMPC (real HiGHS, SCIP, cyipopt solves)."""
+
+import pytest
+import pyomo.environ as pyo
+
+from mdfpyomo.plant.actuators import Sticky
+from mdfpyomo.plant.parameters import load_plant_parameters
+from mdfpyomo.stiction.mip import StickSlipConfig, big_m_values, build_stick_slip, transform
+
+pytest.importorskip("highspy")
+
+PP = load_plant_parameters()
+#: A scripted sequence from 30 %: small steps that stick, steps that slip up
+#: and down, a reversal inside the band, steps that add up to more than
+#: f_s while each is below it (the flap stays), none exactly on +-f_s.
+COMMANDS = [30.0, 30.3, 30.6, 29.8, 29.0, 35.0, 34.6, 34.4, 33.7, 40.0, 40.49, 39.2, 39.4,
+            39.6, 39.62, 38.75, 5.0, 100.0]
+
+
+def _fixed_commands(transformation, eps=1e-3, sense=pyo.minimize, commands=COMMANDS, start=30.0):
+    m = pyo.ConcreteModel()
+    m.K = pyo.RangeSet(0, len(commands) - 1)
+    m.u = pyo.Var(["a"], m.K, bounds=(5.0, 100.0))
+    m.u0 = pyo.Var(["a"], bounds=(PP.actuators.a_min, PP.actuators.a_max))
+    m.b = pyo.Block()
+    cfg = StickSlipConfig(f_s=PP.actuators.f_s, transformation=transformation, eps=eps)
+    build_stick_slip(m.b, ["a"], len(commands), lambda i, k: m.u[i, k], lambda i: m.u0[i], cfg)
+    transform(m, m.b, cfg)
+    # any objective: with u fixed the disjunctions leave one u_a feasible,
+    # so pushing the positions down and up must give the same sequence
+    m.obj = pyo.Objective(expr=sum(m.b.u_a["a", k] for k in m.K), sense=sense)
+    for k, c in enumerate(commands):
+        m.u["a", k].fix(c)
+    m.u0["a"].fix(start)
+    res = pyo.SolverFactory("appsi_highs").solve(m)
+    assert res.solver.termination_condition == pyo.TerminationCondition.optimal
+    return [m.b.u_a["a", k].value for k in m.K]
+
+
+def _plant(commands=COMMANDS, start=30.0):
+    act = Sticky(PP.actuators)
+    act.reset(start)
+    return [act(c) for c in commands]
+
+
+@pytest.mark.parametrize("transformation", ["bigm", "hull"])
+@pytest.mark.parametrize("sense", [pyo.minimize, pyo.maximize])
+def test_disjunctions_reproduce_the_sticky_actuator_exactly(transformation, sense):
+    ref = _plant()
+    assert len(set(ref)) > 5  # the sequence both sticks and slips
+    got = _fixed_commands(transformation, sense=sense)
+    # HiGHS's feasibility tolerance (1e-7) bounds how far a solution may be
+    assert got == pytest.approx(ref, abs=1e-6)
+
+
+def test_on_the_band_edge_eps_picks_the_plants_choice():
+    # a step of exactly f_s: the plant sticks (strict >), the disjunctions
+    # allow both; eps > 0 leaves only "stuck"
+    cmds = [30.5, 30.0, 29.5]
+    assert _plant(cmds) == [30.0, 30.0, 30.0]
+    lo = _fixed_commands("bigm", eps=0.0, sense=pyo.minimize, commands=cmds)
+    hi = _fixed_commands("bigm", eps=0.0, sense=pyo.maximize, commands=cmds)
+    assert lo != pytest.approx(hi, abs=1e-3)  # ambiguous without eps
+    for sense in (pyo.minimize, pyo.maximize):
+        got = _fixed_commands("bigm", eps=1e-4, sense=sense, commands=cmds)
+        assert got == pytest.approx(_plant(cmds), abs=1e-6)
+
+
+def test_big_m_values_follow_from_the_bounds():
+    m = pyo.ConcreteModel()
+    m.u = pyo.Var([0, 1], bounds=(5.0, 100.0))
+    m.b = pyo.Block()
+    cfg = StickSlipConfig(f_s=0.5, lo=0.0, hi=100.0)
+    build_stick_slip(m.b, ["a"], 2, lambda i, k: m.u[k], lambda i: 30.0, cfg)
+    ms = big_m_values(m.b, cfg)
+    assert ms[m.b.stuck["a", 1].band_hi_eqn][1] == pytest.approx(99.5)
+    assert ms[m.b.up["a", 1].slip_eqn][0] == pytest.approx(-100.501)
+    assert ms[m.b.down["a", 0].follow_eqn] == pytest.approx((-100.0, 100.0))
+    with pytest.raises(ValueError, match="transformation"):
+        StickSlipConfig(transformation="cuts")
+
+
+# --------------------------------------------------------------- the MIP NMPC
+def _mip_loop(solver, duration, time_limit):
+    from mdfpyomo.control.mip_nmpc import MIPConfig
+    from mdfpyomo.loop.runner import LoopConfig, run_loop
+    from mdfpyomo.parameters import load_parameters
+
+    cfg = LoopConfig(method="mip", duration=duration, progress=False,
+                     mip=MIPConfig(solver=solver, time_limit=time_limit))
+    return run_loop(cfg, load_parameters())
+
+
+def _check_mip_loop(r, steps):
+    ts = r.timeseries
+    assert len(ts) == steps
+    assert (ts["mip_status"].astype(str) != "").all()
+    ok = ts["mip_fallback"] == "none"
+    assert ok.all()  # the pattern NLP gives an incumbent at every step
+    # model (1) in the problem predicts what the plant's sticky flaps do with
+    # the move sent (eps = 1e-3 keeps the solvers' 1e-6 off the band edge)
+    for i in ("a_c", "a_f"):
+        assert ts.loc[ok, f"{i}_pos"].to_numpy() == pytest.approx(
+            ts.loc[ok, f"mip_pred_{i}"].to_numpy(), abs=1e-4)
+    mip = r.metrics["mip"]
+    assert mip["steps"] == steps and sum(mip["fallbacks"].values()) == steps
+    assert sum(mip["statuses"].values()) == steps
+    assert mip["time_limit_hits"] == int(ts["mip_time_limit_hit"].sum())
+
+
+def test_mip_closed_loop_with_scip_predicts_the_sticky_plant():
+    pytest.importorskip("pyscipopt")
+    # the default 4 s: the pattern NLP has it as max_cpu_time, ample on a loaded machine
+    _check_mip_loop(_mip_loop("scip", 10.0, 4.0), 2)
+
+
+@pytest.mark.slow
+def test_mip_closed_loop_with_mindtpy():
+    _check_mip_loop(_mip_loop("mindtpy", 20.0, 4.0), 4)
+
+
+def test_time_limit_without_incumbent_falls_back_to_the_plan_then_holds():
+    pytest.importorskip("pyscipopt")
+    import dataclasses
+
+    from mdfpyomo.control.mip_nmpc import MIPConfig, MIPNMPC
+    from mdfpyomo.loop.model_plant import ModelPlant
+    from mdfpyomo.parameters import load_parameters
+
+    P = load_parameters()
+    OP = P.operating
+    dist = {"q_f": OP.q_f, "T_amb": OP.T_amb, "W_amb": OP.W_amb, "T_hot": OP.T_hot}
+    est = {"X0": OP.X0, "gamma1": P.dryer.gamma1, "K_f": P.dryer.K_f, "K_T": P.dryer.K_T}
+    plant = ModelPlant(P, {"a_c": OP.a_c, "a_f": OP.a_f, **dist, "X0": OP.X0})
+    pos = {"a_c": OP.a_c, "a_f": OP.a_f}
+    plant.step(pos, {**dist, "X0": OP.X0})
+    # 4 s: the pattern NLP's max_cpu_time, ample on a loaded machine
+    ctl = MIPNMPC(P, mip=MIPConfig(solver="scip", time_limit=4.0))
+
+    def step(u_prev):
+        tv = plant.true_values()
+        return ctl.solve({"T_t": tv["T_t"], "X_f": tv["X_f"]},
+                         plant.X_history(ctl.history_offsets()), pos, u_prev, dist, est, 11.0)
+
+    first = step(pos)
+    assert first.success and first.fallback == "none" and first.plan.shape == (10, 2)
+    # no pattern NLP and 1 ms for SCIP: no incumbent, a real time-limit hit
+    ctl.mip = dataclasses.replace(ctl.mip, pattern_nlp=False, time_limit=1e-3,
+                                  min_solver_s=1e-3)
+    late = step(first.u)
+    assert not late.success and late.status == "maxTimeLimit"
+    assert late.fallback == "shifted-plan" and late.columns["mip_time_limit_hit"]
+    assert [late.u["a_c"], late.u["a_f"]] == pytest.approx(list(first.plan[1]))
+    ctl._last_plan = None  # as before any solution: nothing to shift
+    held = step(late.u)
+    assert held.fallback == "hold" and held.u == pytest.approx(late.u)
+
+
+# --------------------------------------------------------- the tanh model (2)-(3)
+def test_tanh_model_approaches_model_1_for_a_sharp_tau():
+    from mdfpyomo.stiction.tanh_model import TanhModelConfig, build_tanh_model
+
+    # every step at least 0.25 % from the band edge: tanh(tau 0.25) = 1 - 4e-9
+    # at tau = 40 / %, so (2)-(3) give model (1) to ~1e-8 %; at tau = 2 / %
+    # (the smooth end) the small steps leak through
+    cmds = [30.2, 29.8, 31.0, 31.2, 30.0, 35.0, 34.8, 34.0, 34.25]
+    assert len(set(_plant(cmds))) == 4
+    for tau, close in ((40.0, True), (2.0, False)):
+        m = pyo.ConcreteModel()
+        m.K = pyo.RangeSet(0, len(cmds) - 1)
+        m.u = pyo.Var(m.K, initialize=lambda m, k: cmds[k])
+        m.u.fix()
+        m.b = pyo.Block()
+        build_tanh_model(m.b, ["a"], len(cmds), lambda i, k: m.u[k], lambda i: 30.0,
+                         TanhModelConfig(f_s=PP.actuators.f_s, tau=tau))
+        m.obj = pyo.Objective(expr=0.0)
+        res = pyo.SolverFactory("cyipopt").solve(m, options={"print_level": 0, "tol": 1e-10})
+        assert pyo.check_optimal_termination(res)
+        got = [m.b.u_a["a", k].value for k in m.K]
+        if close:
+            assert got == pytest.approx(_plant(cmds), abs=1e-5)
+        else:
+            assert max(abs(g - p) for g, p in zip(got, _plant(cmds))) > 0.05
+    with pytest.raises(ValueError, match="too sharp"):
+        TanhModelConfig(tau=100.0)
