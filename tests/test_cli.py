@@ -33,6 +33,8 @@ def test_simulate_model_writes_schema_and_set_changes_output(tmp_path):
     assert b["X_f"].iloc[-1] > a["X_f"].iloc[-1]
 
 
+# 15-25 s: kept out of the default run (10 min budget); `make test-slow` runs it
+@pytest.mark.slow
 def test_noise_is_seeded(tmp_path):
     outs = []
     for seed in (1, 1, 2):

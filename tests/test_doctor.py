@@ -52,6 +52,8 @@ def test_doctor_fails_and_names_the_fix_without_the_asl_library(tmp_path):
     assert "  ok    cyipopt: " in r.stdout
 
 
+# 15-25 s: kept out of the default run (10 min budget); `make test-slow` runs it
+@pytest.mark.slow
 def test_doctor_quiet_prints_only_failures(tmp_path):
     r = _doctor("--quiet", "--scheduler", "tcp://127.0.0.1:9")
     # a configured scheduler that cannot be used is reported, but it is optional

@@ -68,6 +68,8 @@ def test_recovers_parameters_with_intervals(log_a):
     assert result.warnings == ()
 
 
+# 15-25 s: kept out of the default run (10 min budget); `make test-slow` runs it
+@pytest.mark.slow
 def test_recovers_other_values_with_unknown_x0():
     # X0 4 points below nominal: estimated by default, so nothing is biased
     df = model_log(TRUE_B, seed=11, duration=1500.0)
@@ -75,6 +77,8 @@ def test_recovers_other_values_with_unknown_x0():
     check_recovery(result, TRUE_B)
 
 
+# 15-25 s: kept out of the default run (10 min budget); `make test-slow` runs it
+@pytest.mark.slow
 def test_x0_held_at_nominal_when_asked():
     df = model_log(TRUE_A, seed=5, duration=1200.0)
     result = fit_log(df, load_parameters(), FitConfig(x0="nominal"))
@@ -103,6 +107,8 @@ def test_constant_inputs_warn_that_tau_is_not_identifiable():
     assert not any(w.startswith(("K_f", "K_T")) for w in result.warnings)
 
 
+# 15-25 s: kept out of the default run (10 min budget); `make test-slow` runs it
+@pytest.mark.slow
 def test_filled_outputs_are_not_fitted(tmp_path, log_a):
     df = pd.read_csv(log_a)
     df.loc[100:103, "X_f"] = 99.0    # garbage that must not be fitted...

@@ -122,6 +122,8 @@ def _good_log(path: Path) -> None:
     assert r.returncode == 0, r.stderr
 
 
+# 15-25 s: kept out of the default run (10 min budget); `make test-slow` runs it
+@pytest.mark.slow
 def test_sigterm_during_fit_exits_143_without_a_report(tmp_path):
     log = tmp_path / "log.csv"
     _good_log(log)
@@ -157,6 +159,8 @@ def test_sigint_20_s_into_a_loop_leaves_no_partial_file(tmp_path):
     assert files == []
 
 
+# 15-25 s: kept out of the default run (10 min budget); `make test-slow` runs it
+@pytest.mark.slow
 def test_study_rerun_skips_a_complete_run(tmp_path, capsys):
     study = runpy.run_path(str(ROOT / "studies" / "closed_loop" / "run.py"))
     out = tmp_path / "study"
