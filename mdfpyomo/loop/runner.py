@@ -60,8 +60,8 @@ from mdfpyomo.plant.disturbances import scenario_table
 from mdfpyomo.plant.parameters import PlantParameters, load_plant_parameters
 from mdfpyomo.plant.simulator import Plant
 from mdfpyomo.stiction.settings import CompensationConfig
-from mdfpyomo.stiction.windup import ExternalWindup
 from mdfpyomo.stiction.tanh_model import TanhModelConfig
+from mdfpyomo.stiction.windup import ExternalWindup
 
 log = logging.getLogger("mdfpyomo.loop")
 
