@@ -140,6 +140,11 @@ class NMPCResult:
     success: bool
     decision: dict | None = None  # u(0) before a compensation (== u without one), %
 
+    def __post_init__(self):
+        # a controller without a compensation (and its subclasses) sends its decision
+        if self.decision is None:
+            object.__setattr__(self, "decision", dict(self.u))
+
 
 class NMPC:
     """Problem (17) on one kept NLP.

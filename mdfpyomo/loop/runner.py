@@ -213,8 +213,6 @@ def run_loop(cfg: LoopConfig, params: Parameters,
         if not r.success:
             log.warning("t=%g s: NMPC failed (%s); applying the next move of the previous plan",
                         5.0 * k, r.stats.message)
-        # the NMPC's own move (a controller without a compensation reports none)
-        decision = r.decision if r.decision is not None else r.u
         cmd = r.u if windup is None else {i: windup[i](v) for i, v in r.u.items()}
         y_next = plant.step(cmd["a_c"], cmd["a_f"], _plant_disturbances(row_sc))
         if windup is not None:
@@ -223,7 +221,7 @@ def run_loop(cfg: LoopConfig, params: Parameters,
         truth = plant.true_values()
         rows.append({
             "time_s": 5.0 * k, "a_c_cmd": cmd["a_c"], "a_f_cmd": cmd["a_f"],
-            "u_a_c": decision["a_c"], "u_a_f": decision["a_f"],
+            "u_a_c": r.decision["a_c"], "u_a_f": r.decision["a_f"],
             "a_c_pos": y_next["a_c_pos"], "a_f_pos": y_next["a_f_pos"],
             # the log convention: disturbances that held over the sample
             # starting at t_k, outputs measured at t_k
@@ -246,7 +244,7 @@ def run_loop(cfg: LoopConfig, params: Parameters,
         X_f_true = truth["X_f"]
         positions = {"a_c": y_next["a_c_pos"], "a_f": y_next["a_f_pos"]}
         measured = {k2: y_next[k2] for k2 in MEASURED}
-        u_prev = dict(decision)  # the NMPC's own last move, before any compensator
+        u_prev = dict(r.decision)  # the NMPC's own last move, before any compensator
         y = y_next
         if cfg.progress and (k + 1) % 60 == 0:
             recent = rows[-60:]
