@@ -74,7 +74,7 @@ from pyomo.contrib.solver.solvers.scip.scip_direct import ScipDirect
 from pyomo.core.expr.visitor import ExpressionReplacementVisitor
 
 from mdfpyomo.control.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
-from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, NMPCResult
+from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, NMPCResult, no_target
 from mdfpyomo.model.dryer import DISTURBANCES, DryerConfig
 from mdfpyomo.parameters import Parameters
 from mdfpyomo.plant.actuators import Sticky
@@ -229,24 +229,16 @@ class MIPNMPC(NMPC):
                            objective=incumbent if found else math.nan)
         extra = {"status": status, "gap": gap, "solver_s": solver_s, "pattern_s": pattern_s}
         if found:
-            plan = np.array([[m.u[i, k].value for i in FLAPS] for k in m.moves])
-            self._last_plan = plan
+            target = self._solution_target()
             self._have_solution = True
-            return MIPResult(u={i: float(plan[0, j]) for j, i in enumerate(FLAPS)},
-                             u_s={i: float(getattr(m.ss, i)[0].value) for i in FLAPS},
-                             X_fs=float(m.ss.X_f[0].value),
-                             T_ins=float(pyo.value(m.ss.T_in[0])), plan=plan, stats=stats,
-                             success=True, fallback="none", source=source, **extra,
-                             predicted={i: float(m.stick.u_a[i, 0].value) for i in FLAPS})
-        if self._last_plan is not None and len(self._last_plan) > 1:
-            self._last_plan = np.vstack([self._last_plan[1:], self._last_plan[-1:]])
-            move, fallback = self._last_plan[0], "shifted-plan"
-        else:
-            move, fallback = np.array([u_prev[i] for i in FLAPS]), "hold"
+            return MIPResult(u={i: float(target["plan"][0, j]) for j, i in enumerate(FLAPS)},
+                             stats=stats, success=True, fallback="none", source=source, **extra,
+                             predicted={i: float(m.stick.u_a[i, 0].value) for i in FLAPS},
+                             **target)
+        move, fallback = self._fallback_move(u_prev)
         return MIPResult(u={i: float(move[j]) for j, i in enumerate(FLAPS)},
-                         u_s={i: float("nan") for i in FLAPS}, X_fs=float("nan"),
-                         T_ins=float("nan"), plan=self._last_plan, stats=stats, success=False,
-                         fallback=fallback, source="fallback", **extra)
+                         plan=self._last_plan, stats=stats, success=False,
+                         fallback=fallback, source="fallback", **extra, **no_target())
 
     def _start_positions(self, positions: dict) -> None:
         """A consistent start for the binaries: every flap at rest (stuck) at its position."""

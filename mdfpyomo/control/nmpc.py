@@ -72,6 +72,11 @@ FLAPS = ("a_c", "a_f")
 ESTIMATED = ("X0", "gamma1", "K_f", "K_T")
 
 
+def no_target() -> dict:
+    """The steady-state fields of a result without a solution (NaN)."""
+    return {"u_s": {i: float("nan") for i in FLAPS}, "X_fs": float("nan"), "T_ins": float("nan")}
+
+
 @dataclass(frozen=True)
 class NMPCConfig:
     """Horizons and weights of problem (17) (docs/closed-loop.md justifies them).
@@ -379,24 +384,30 @@ class NMPC:
         stats = self.kept.solve(x)
         m = self.m
         if stats.success:
-            plan = np.array([[m.u[i, k].value for i in FLAPS] for k in m.moves])
-            self._last_plan = plan
-            decision = {i: float(plan[0, j]) for j, i in enumerate(FLAPS)}
-            return NMPCResult(u=self._send(decision), decision=decision,
-                              u_s={i: float(getattr(m.ss, i)[0].value) for i in FLAPS},
-                              X_fs=float(m.ss.X_f[0].value), T_ins=float(pyo.value(m.ss.T_in[0])),
-                              plan=plan, stats=stats, success=True)
-        # failure: the next move of the previous plan (or hold the last command)
-        if self._last_plan is not None and len(self._last_plan) > 1:
-            self._last_plan = np.vstack([self._last_plan[1:], self._last_plan[-1:]])
-            move = self._last_plan[0]
-        else:
-            move = np.array([u_prev[i] for i in FLAPS])
+            target = self._solution_target()
+            decision = {i: float(target["plan"][0, j]) for j, i in enumerate(FLAPS)}
+            return NMPCResult(u=self._send(decision), decision=decision, stats=stats,
+                              success=True, **target)
+        move, _ = self._fallback_move(u_prev)
         self.kept.forget_duals()
         decision = {i: float(move[j]) for j, i in enumerate(FLAPS)}
-        return NMPCResult(u=self._send(decision), decision=decision,
-                          u_s={i: float("nan") for i in FLAPS}, X_fs=float("nan"),
-                          T_ins=float("nan"), plan=self._last_plan, stats=stats, success=False)
+        return NMPCResult(u=self._send(decision), decision=decision, plan=self._last_plan,
+                          stats=stats, success=False, **no_target())
+
+    def _solution_target(self) -> dict:
+        """The solved plan (kept for a later fallback) and the artificial steady state."""
+        m = self.m
+        plan = np.array([[m.u[i, k].value for i in FLAPS] for k in m.moves])
+        self._last_plan = plan
+        return {"plan": plan, "u_s": {i: float(getattr(m.ss, i)[0].value) for i in FLAPS},
+                "X_fs": float(m.ss.X_f[0].value), "T_ins": float(pyo.value(m.ss.T_in[0]))}
+
+    def _fallback_move(self, u_prev: dict) -> tuple[np.ndarray, str]:
+        """After a failure: the next move of the previous plan, or hold the last command."""
+        if self._last_plan is not None and len(self._last_plan) > 1:
+            self._last_plan = np.vstack([self._last_plan[1:], self._last_plan[-1:]])
+            return self._last_plan[0], "shifted-plan"
+        return np.array([u_prev[i] for i in FLAPS]), "hold"
 
     def _send(self, decision: dict) -> dict:
         """The command for the first move: chi (20) and the update (21), or the decision."""
