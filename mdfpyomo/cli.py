@@ -204,9 +204,20 @@ def _add_loop(sub) -> None:
                    help="height of a spike fault, in noise deviations of the signal (default 60)")
     p.add_argument("--drift-rate", type=number, default=None, metavar="SIGMAS_PER_MIN",
                    help="rate of a drift fault, noise deviations per minute (default 4)")
-    p.add_argument("--solver", choices=("scip", "mindtpy", "pattern"), default="scip",
-                   help="MINLP solver of --method mip (default scip; pattern: the "
-                        "relaxation-and-pattern NLP heuristic alone)")
+    p.add_argument("--solver", choices=("scip", "mindtpy", "pattern", "gurobi"), default="scip",
+                   help="solver of --method mip (default scip; pattern: the "
+                        "relaxation-and-pattern NLP heuristic alone; gurobi: the linearised "
+                        "MIQP only)")
+    p.add_argument("--mip-formulation", choices=("minlp", "miqp"), default=None,
+                   help="problem of --method mip: minlp (the collocated dryer) or miqp (the "
+                        "dryer linearised about the previous plan, condensed to the flap "
+                        "positions; gurobi or scip) (default: miqp for gurobi, else minlp)")
+    p.add_argument("--miqp-form", choices=("auto", "objective", "epigraph"), default="auto",
+                   help="how the MIQP writes its convex cost (default auto: objective for "
+                        "gurobi, epigraph for scip; docs/mip.md)")
+    p.add_argument("--mip-record", metavar="DIR", default=None,
+                   help="write every MIQP to DIR/stepNNNN.json (for "
+                        "studies/mip_vs_smooth/same_problem.py)")
     p.add_argument("--mip-time-limit", type=number, default=4.0, metavar="S",
                    help="time limit of one MIP solve, s (default 4)")
     p.add_argument("--mip-transformation", choices=("bigm", "hull"), default="bigm",
@@ -267,14 +278,20 @@ def _compensation(args):
 
 
 def _mip_config(args):
-    """``--solver``, ``--mip-time-limit``, ``--mip-transformation`` -> MIPConfig."""
+    """``--solver``, ``--mip-formulation``, ``--mip-time-limit``, ``--mip-transformation``."""
     if not args.mip_time_limit > 0:
         raise UsageError(f"--mip-time-limit must be positive, got {args.mip_time_limit:g}")
     from mdfpyomo.control.mip_nmpc import MIPConfig
     from mdfpyomo.stiction.mip import StickSlipConfig
 
-    return MIPConfig(solver=args.solver, time_limit=args.mip_time_limit,
-                     stick=StickSlipConfig(transformation=args.mip_transformation))
+    formulation = args.mip_formulation or ("miqp" if args.solver == "gurobi" else "minlp")
+    try:
+        return MIPConfig(solver=args.solver, formulation=formulation,
+                         time_limit=args.mip_time_limit, miqp_form=args.miqp_form,
+                         record=args.mip_record,
+                         stick=StickSlipConfig(transformation=args.mip_transformation))
+    except ValueError as exc:
+        raise UsageError(f"--solver {args.solver} --mip-formulation {formulation}: {exc}") from None
 
 
 def _tanh_config(args):
@@ -305,13 +322,18 @@ def _faults(args):
 
 
 def _add_study(sub) -> None:
-    p = sub.add_parser("study", help="the paper's Table I (step test) or Table II (noise test)",
+    p = sub.add_parser("study", help="the paper's Table I (step test) or Table II (noise test), "
+                                     "or MIP against the smooth methods (mip)",
                        description="Run every method of a table as independent closed loops "
                                    "through dask.distributed and write table.csv, table.md "
                                    "(beside the paper's values), figure.png and one folder "
                                    "per run (docs/compensation.md).")
-    p.add_argument("table", choices=("table1", "table2"),
-                   help="table1: step test, 5 methods; table2: noise test, 4 methods x seeds")
+    p.add_argument("table", choices=("table1", "table2", "mip"),
+                   help="table1: step test, 5 methods; table2: noise test, 4 methods x seeds; "
+                        "mip: step test, the smooth methods, tanh-model and the MIP NMPC with "
+                        "each solver (docs/mip.md)")
+    p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
+                   help="run only these of the table's methods (default all)")
     p.add_argument("--seeds", type=int, default=5, metavar="N",
                    help="noise seeds of table2, 0..N-1 (default 5; table1 has no noise)")
     p.add_argument("--duration", type=number, default=None, metavar="S",
@@ -343,8 +365,15 @@ def _run_study(args) -> int:
     from mdfpyomo.parameters import DATA_DIR
 
     params = args.params or DATA_DIR / "parameters" / "fitted_pde.toml"
+    from mdfpyomo.loop.tables import TABLES
+
+    methods = tuple(args.methods) if args.methods else None
+    for m in methods or ():
+        if m not in TABLES[args.table].methods:
+            raise UsageError(f"--methods: {args.table} has no method {m!r}; use "
+                             f"{', '.join(TABLES[args.table].methods)}")
     s = run_table(args.table, args.out, params, comp, seeds=args.seeds, duration=args.duration,
-                  workers=args.workers, scheduler=args.scheduler,
+                  workers=args.workers, scheduler=args.scheduler, methods=methods,
                   progress=lambda line: print(line, flush=True))
     print(Path(args.out, "table.md").read_text())
     print(f"wrote {args.out}/table.csv, table.md, figure.png, study.json; wall time "

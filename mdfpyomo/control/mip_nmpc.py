@@ -70,11 +70,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import pyomo.environ as pyo
 from pyomo.core.expr.numeric_expr import UnaryFunctionExpression
-from pyomo.contrib.solver.solvers.scip.scip_direct import ScipDirect
 from pyomo.core.expr.visitor import ExpressionReplacementVisitor
 
 from mdfpyomo.control.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
 from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, NMPCResult, no_target
+from mdfpyomo.control.scip import Scip
 from mdfpyomo.model.dryer import DISTURBANCES, DryerConfig
 from mdfpyomo.parameters import Parameters
 from mdfpyomo.plant.actuators import Sticky
@@ -83,8 +83,12 @@ from mdfpyomo.stiction.mip import StickSlipConfig, binaries, build_stick_slip, t
 
 log = logging.getLogger("mdfpyomo.control.mip")
 
-#: Solvers of the MINLP by name.
-MIP_SOLVERS = ("scip", "mindtpy", "pattern")
+#: Solvers by name (gurobi: the linearised MIQP only).
+MIP_SOLVERS = ("scip", "mindtpy", "pattern", "gurobi")
+#: Formulations: the MINLP (the collocated dryer) or the linearised, condensed MIQP.
+FORMULATIONS = ("minlp", "miqp")
+#: The solvers of each formulation.
+FORMULATION_SOLVERS = {"minlp": ("scip", "mindtpy", "pattern"), "miqp": ("gurobi", "scip")}
 #: Fallbacks recorded per step.
 FALLBACKS = ("none", "shifted-plan", "hold")
 
@@ -95,9 +99,21 @@ class MIPConfig:
 
     Attributes
     ----------
-    solver : ``scip``, ``mindtpy`` or ``pattern`` (the pattern NLP alone).
+    solver : ``scip``, ``mindtpy`` or ``pattern`` (the pattern NLP alone)
+        for the MINLP; ``gurobi`` or ``scip`` for the MIQP.
+    formulation : ``minlp`` (problem (17) with the collocated dryer) or
+        ``miqp`` (the dryer linearised about the previous plan and condensed
+        to the flap positions, :mod:`mdfpyomo.control.miqp_nmpc`).
     time_limit : limit of one step, s (the paper's 4 s budget).
     min_solver_s : the least time the MIP solver gets after the pattern NLP, s.
+    reserve_s : (miqp) time kept back from the solver for loading its answer
+        and the next MHE, s.
+    record : (miqp) a folder to write every step's problem to, as
+        ``stepNNNN.json`` (:class:`~mdfpyomo.control.miqp_nmpc.CondensedMIQP`).
+    miqp_form : (miqp) how the convex cost is written: ``objective``,
+        ``epigraph`` or ``auto`` (objective for Gurobi, epigraph for SCIP:
+        the same problem, each solver's faster form, docs/mip.md).
+    rel_gap : (miqp) relative optimality gap at which the solver stops.
     pattern_nlp : run the pattern NLP (the incumbent) before the solver.
     stick : model (1) in the problem (f_s, bounds, bigm or hull).
     scip : extra SCIP parameters.
@@ -105,8 +121,13 @@ class MIPConfig:
     """
 
     solver: str = "scip"
+    formulation: str = "minlp"
     time_limit: float = 4.0
     min_solver_s: float = 0.5
+    reserve_s: float = 0.4
+    record: str | None = None
+    miqp_form: str = "auto"
+    rel_gap: float = 1e-3
     pattern_nlp: bool = True
     stick: StickSlipConfig = StickSlipConfig()
     scip: dict = field(default_factory=dict)
@@ -115,6 +136,17 @@ class MIPConfig:
     def __post_init__(self):
         if self.solver not in MIP_SOLVERS:
             raise ValueError(f"unknown MIP solver {self.solver!r}; use {', '.join(MIP_SOLVERS)}")
+        if self.formulation not in FORMULATIONS:
+            raise ValueError(f"unknown MIP formulation {self.formulation!r}; use "
+                             f"{', '.join(FORMULATIONS)}")
+        if self.miqp_form not in ("auto", "objective", "epigraph"):
+            raise ValueError(f"unknown MIQP cost form {self.miqp_form!r}; use auto, objective "
+                             "or epigraph")
+        if not 0 <= self.rel_gap < 1:
+            raise ValueError(f"the relative gap must be in [0, 1), got {self.rel_gap:g}")
+        if self.solver not in FORMULATION_SOLVERS[self.formulation]:
+            raise ValueError(f"solver {self.solver} does not take the {self.formulation} "
+                             f"formulation; use {', '.join(FORMULATION_SOLVERS[self.formulation])}")
         if not self.time_limit > 0:
             raise ValueError(f"the MIP time limit must be > 0 s, got {self.time_limit:g}")
 
@@ -129,6 +161,7 @@ class MIPResult(NMPCResult):
     source: str = ""        # whose solution was applied: solver, pattern-nlp or fallback
     solver_s: float = math.nan   # wall time of the MIP solver call, s
     pattern_s: float = math.nan  # wall time of the pattern NLP, s
+    linearise_s: float = math.nan  # wall time of the MIQP's linearisation, s
     predicted: dict = field(default_factory=dict)  # u_a(0) of the applied plan, %
 
     @property
@@ -136,7 +169,7 @@ class MIPResult(NMPCResult):
         """The time series columns of this step."""
         return {"mip_status": self.status, "mip_gap": self.gap, "mip_fallback": self.fallback,
                 "mip_source": self.source, "mip_solver_s": self.solver_s,
-                "mip_pattern_s": self.pattern_s,
+                "mip_pattern_s": self.pattern_s, "mip_linearise_s": self.linearise_s,
                 **{f"mip_pred_{i}": self.predicted.get(i, math.nan) for i in FLAPS},
                 "mip_time_limit_hit": self.status == "maxTimeLimit"}
 
@@ -307,7 +340,7 @@ class MIPNMPC(NMPC):
     def _solve_scip(self, time_limit: float, start: bool):
         from pyomo.contrib.solver.common.results import SolutionStatus
 
-        opt = _ScipWithStart()
+        opt = Scip()
         res = opt.solve(self.m, time_limit=time_limit, load_solutions=False,
                         raise_exception_on_nonoptimal_result=False,
                         warmstart_discrete_vars=start,
@@ -366,7 +399,7 @@ def mip_summary(ts, mip: MIPConfig) -> dict:
     gaps = ts["mip_gap"].to_numpy(dtype=float)
     finite = gaps[np.isfinite(gaps)]
     return {
-        "solver": mip.solver, "time_limit_s": mip.time_limit,
+        "solver": mip.solver, "formulation": mip.formulation, "time_limit_s": mip.time_limit,
         "transformation": mip.stick.transformation,
         "steps": int(len(ts)),
         "time_limit_hits": int(ts["mip_time_limit_hit"].astype(bool).sum()),
@@ -376,22 +409,6 @@ def mip_summary(ts, mip: MIPConfig) -> dict:
         "gap_max": float(finite.max()) if finite.size else None,
         "steps_with_gap": int(finite.size),
     }
-
-
-class _ScipWithStart(ScipDirect):
-    """scip_direct whose start (``warmstart_discrete_vars``) gives every variable.
-
-    Pyomo's start gives SCIP the integer variables only; here the continuous
-    ones of the current Pyomo values too (the pattern NLP's feasible point),
-    as a partial solution SCIP completes and checks.
-    """
-
-    def _mipstart(self):
-        sol = self._solver_model.createPartialSol()
-        for pyomo_var, scip_var in self._pyomo_var_to_solver_var_map.items():
-            if pyomo_var.value is not None and not pyomo_var.fixed:
-                sol[scip_var] = pyomo_var.value
-        self._solver_model.addSol(sol)
 
 
 class _AtanReplacer(ExpressionReplacementVisitor):

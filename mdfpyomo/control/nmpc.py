@@ -362,6 +362,22 @@ class NMPC:
         else:
             x = self.kept.read_primals()[self._shift]
             self._warm_start_moves(x, positions)
+        self._load_numbers(x, state, X_history, positions, u_prev, disturbances, estimates, X_fR)
+        stats = self.kept.solve(x)
+        if stats.success:
+            target = self._solution_target()
+            decision = {i: float(target["plan"][0, j]) for j, i in enumerate(FLAPS)}
+            return NMPCResult(u=self._send(decision), decision=decision, stats=stats,
+                              success=True, **target)
+        move, _ = self._fallback_move(u_prev)
+        self.kept.forget_duals()
+        decision = {i: float(move[j]) for j, i in enumerate(FLAPS)}
+        return NMPCResult(u=self._send(decision), decision=decision, plan=self._last_plan,
+                          stats=stats, success=False, **no_target())
+
+    def _load_numbers(self, x: np.ndarray, state: dict, X_history: np.ndarray, positions: dict,
+                      u_prev: dict, disturbances: dict, estimates: dict, X_fR: float) -> None:
+        """Write this execution's numbers (the arguments of :meth:`solve`) into primal ``x``."""
         ix = self._idx
         x[ix["T_t"]] = state["T_t"]
         x[ix["X_f"]] = state["X_f"]
@@ -381,18 +397,6 @@ class NMPC:
             x[ix["chi0"]] = [self._windup_state["chi0"][i] for i in FLAPS]
             x[ix["eta"]] = [eta_value(x[ix["u0"][j]], x[ix["chi0"][j]], self.cfg.f_s,
                                       self.cfg.compensation.windup) for j in range(len(FLAPS))]
-        stats = self.kept.solve(x)
-        m = self.m
-        if stats.success:
-            target = self._solution_target()
-            decision = {i: float(target["plan"][0, j]) for j, i in enumerate(FLAPS)}
-            return NMPCResult(u=self._send(decision), decision=decision, stats=stats,
-                              success=True, **target)
-        move, _ = self._fallback_move(u_prev)
-        self.kept.forget_duals()
-        decision = {i: float(move[j]) for j, i in enumerate(FLAPS)}
-        return NMPCResult(u=self._send(decision), decision=decision, plan=self._last_plan,
-                          stats=stats, success=False, **no_target())
 
     def _solution_target(self) -> dict:
         """The solved plan (kept for a later fallback) and the artificial steady state."""

@@ -50,6 +50,7 @@ import pandas as pd
 
 from mdfpyomo import interrupt
 from mdfpyomo.control.mip_nmpc import MIPConfig, MIPNMPC, mip_summary
+from mdfpyomo.control.miqp_nmpc import MIQPNMPC
 from mdfpyomo.control.nmpc import NMPC, NMPCConfig
 from mdfpyomo.control.tanh_nmpc import TanhNMPC
 from mdfpyomo.estimation.mhe import MHE, MHEConfig
@@ -176,7 +177,9 @@ def run_loop(cfg: LoopConfig, params: Parameters,
                                   nc.w_Tref, nc.w_sum, d0)
     y = plant.initialise(a_c0, a_f0, d0)
     t_build = time.perf_counter()
-    if cfg.method == "mip":
+    if cfg.method == "mip" and cfg.mip.formulation == "miqp":
+        nmpc = MIQPNMPC(params, cfg.nmpc_config(), mip=cfg.mip)
+    elif cfg.method == "mip":
         nmpc = MIPNMPC(params, cfg.nmpc_config(), mip=cfg.mip)
     elif cfg.method == "tanh-model":
         nmpc = TanhNMPC(params, cfg.nmpc_config(), tanh=cfg.tanh)

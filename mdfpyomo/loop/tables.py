@@ -4,7 +4,11 @@
 mpc-windup, db-penalty), one run each (the step scenario has no random
 part).  ``table2``: the noise test, four methods (perfect, nocomp,
 mpc-windup, db-penalty) over ``seeds`` seeds 0..N-1, mean and standard
-deviation (ddof 1) of each metric.
+deviation (ddof 1) of each metric.  ``mip``: the step test with the smooth
+methods, tanh-model and the MIP NMPC with each solver
+(:data:`MIP_VARIANTS`, docs/mip.md); a variant too slow for the whole
+1800 s runs a stated shorter version, and the table's ``ISE over the
+first N s`` compares every run over the shortest one's window.
 
 The runs are independent tasks of :func:`run_one`: on a
 ``dask.distributed`` LocalCluster of ``workers`` single-threaded processes
@@ -26,7 +30,7 @@ import dataclasses
 import json
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -58,6 +62,29 @@ PAPER = {
         "moves_a_c": [104, 31, 62, 42],
         "moves_a_f": [103, 10, 27, 15],
     },
+    "mip": {},
+}
+
+#: Extra rows of the mip study: metric -> label.
+MIP_ROWS = {"duration_s": "simulated [s]", "ISE_common": "ISE over the first N s",
+            "cpu_nmpc_max_s": "CPU NMPC max [s]", "time_limit_hits": "time-limit hits",
+            "fallbacks": "fallbacks", "gap_max": "largest gap",
+            "solver_source": "steps on the solver's incumbent"}
+
+#: The mip study's runs: label -> how it differs from the method of that name.
+#: ``duration`` caps a variant too slow for the whole test (docs/mip.md
+#: gives the times per step that set these caps).
+MIP_VARIANTS = {
+    "perfect": {},
+    "mpc-windup": {},
+    "db-penalty": {},
+    "tanh-model": {"duration": 600.0},
+    "mip-pattern": {"loop_method": "mip", "mip": {"solver": "pattern", "formulation": "minlp"}},
+    "mip-scip": {"loop_method": "mip", "mip": {"solver": "scip", "formulation": "minlp"}},
+    "mip-mindtpy": {"loop_method": "mip", "duration": 300.0,
+                    "mip": {"solver": "mindtpy", "formulation": "minlp"}},
+    "miqp-gurobi": {"loop_method": "mip", "mip": {"solver": "gurobi", "formulation": "miqp"}},
+    "miqp-scip": {"loop_method": "mip", "mip": {"solver": "scip", "formulation": "miqp"}},
 }
 
 
@@ -68,6 +95,8 @@ class TableSpec:
     scenario: str
     methods: tuple
     title: str
+    variants: dict = field(default_factory=dict)  # label -> MIP_VARIANTS-style settings
+    rows: dict = field(default_factory=dict)      # rows beyond ROWS
 
 
 TABLES = {
@@ -75,15 +104,21 @@ TABLES = {
                         "Table I: performance under step-type disturbances"),
     "table2": TableSpec("noise", ("perfect", "nocomp", "mpc-windup", "db-penalty"),
                         "Table II: performance under process noise"),
+    "mip": TableSpec("steps", tuple(MIP_VARIANTS),
+                     "MIP against the smooth methods: performance under step-type disturbances",
+                     variants=MIP_VARIANTS, rows=MIP_ROWS),
 }
 
 
 def run_one(spec: dict):
     """One closed loop from a JSON-friendly spec; returns (spec, LoopResult, wall s).
 
-    ``spec``: method, scenario, seed, duration, params (TOML path),
-    compensation (:func:`dataclasses.asdict` of a CompensationConfig).
+    ``spec``: method (the run's label), scenario, seed, duration, params
+    (TOML path), compensation (:func:`dataclasses.asdict` of a
+    CompensationConfig); and for a variant, ``loop_method`` (the runner's
+    method when the label differs) and ``mip`` (MIPConfig fields).
     """
+    from mdfpyomo.control.mip_nmpc import MIPConfig
     from mdfpyomo.loop.runner import LoopConfig, run_loop
     from mdfpyomo.parameters import load_parameters
     from mdfpyomo.stiction.deadband import DeadbandConfig
@@ -93,8 +128,10 @@ def run_one(spec: dict):
     c = spec["compensation"]
     comp = CompensationConfig(windup=WindupConfig(**c["windup"]),
                               deadband=DeadbandConfig(**c["deadband"]))
-    cfg = LoopConfig(method=spec["method"], scenario=spec["scenario"], seed=spec["seed"],
-                     duration=spec["duration"], progress=False, compensation=comp)
+    mip = MIPConfig(**spec["mip"]) if "mip" in spec else MIPConfig()
+    cfg = LoopConfig(method=spec.get("loop_method", spec["method"]), scenario=spec["scenario"],
+                     seed=spec["seed"], duration=spec["duration"], progress=False,
+                     compensation=comp, mip=mip)
     t = time.perf_counter()
     result = run_loop(cfg, load_parameters(spec["params"]))
     return spec, result, time.perf_counter() - t
@@ -108,9 +145,18 @@ def run_specs(table: str, seeds: int, duration: float | None, params: str | Path
     comp = dataclasses.asdict(compensation)
     comp.pop("method")
     n = 1 if t.scenario == "steps" else seeds
-    return [{"method": m, "scenario": t.scenario, "seed": s, "duration": duration,
-             "params": str(params), "compensation": comp}
-            for s in range(n) for m in methods]
+    specs = []
+    for s in range(n):
+        for m in methods:
+            v = t.variants.get(m, {})
+            d = duration
+            if "duration" in v:  # a cap: the shorter of it and the asked duration
+                d = v["duration"] if duration is None else min(duration, v["duration"])
+            spec = {"method": m, "scenario": t.scenario, "seed": s, "duration": d,
+                    "params": str(params), "compensation": comp}
+            spec.update({k: v[k] for k in ("loop_method", "mip") if k in v})
+            specs.append(spec)
+    return specs
 
 
 def run_folder(out: Path, spec: dict, n_seeds: int) -> Path:
@@ -138,6 +184,10 @@ def run_table(table: str, out: str | Path, params: str | Path, compensation,
     progress : called with one line per finished run.
     """
     out = Path(out)
+    unknown = [m for m in (methods or ()) if m not in TABLES[table].methods]
+    if unknown:
+        raise ValueError(f"{table} has no method {unknown[0]!r}; use "
+                         f"{', '.join(TABLES[table].methods)}")
     specs = run_specs(table, seeds, duration, params, compensation, methods)
     n_seeds = len({s["seed"] for s in specs})
     results, todo = {}, []
@@ -205,21 +255,54 @@ def table_frame(table: str, results: dict) -> pd.DataFrame:
     """Rows ROWS; per method the mean, its standard deviation (ddof 1) and the paper's value."""
     spec = TABLES[table]
     paper = PAPER[table]
+    rows = {**ROWS, **spec.rows}
+    common = common_window(results) if "ISE_common" in spec.rows else None
     cols = {}
     for m in ran_methods(spec, results):
         j = spec.methods.index(m)
         runs = [r for (meth, _), r in sorted(results.items()) if meth == m]
-        vals = {k: np.array([np.nan if r.metrics[k] is None else r.metrics[k] for r in runs],
-                            dtype=float) for k in ROWS}
+        vals = {k: np.array([row_value(r, k, common) for r in runs], dtype=float)
+                for k in rows}
         cols[m] = {k: float(np.nanmean(v)) if np.isfinite(v).any() else np.nan
                    for k, v in vals.items()}
         cols[f"{m}_std"] = {k: float(np.nanstd(v, ddof=1)) if np.isfinite(v).sum() > 1 else np.nan
                             for k, v in vals.items()}
         cols[f"{m}_paper"] = {k: (np.nan if k not in paper or paper[k][j] is None
-                                  else float(paper[k][j])) for k in ROWS}
+                                  else float(paper[k][j])) for k in rows}
     df = pd.DataFrame(cols)
     df.index.name = "metric"
     return df
+
+
+def common_window(results: dict) -> float:
+    """The shortest simulated time of the runs, s (the window of ``ISE_common``)."""
+    return min(float(r.timeseries["time_s"].iloc[-1]) + 5.0 for r in results.values())
+
+
+def row_value(result, key: str, common: float | None = None) -> float:
+    """One table cell of a run: a metric, or a mip-study row (NaN where it has none).
+
+    ``duration_s`` is the simulated time; ``ISE_common`` the ISE over the
+    first ``common`` s; the MIP rows come from metrics.json's ``mip`` counts.
+    """
+    from mdfpyomo.loop.metrics import ise
+
+    ts, m = result.timeseries, result.metrics
+    mip = m.get("mip") if isinstance(m.get("mip"), dict) else None
+    if key == "duration_s":
+        return float(ts["time_s"].iloc[-1]) + 5.0
+    if key == "ISE_common":
+        part = ts[ts["time_s"] < common - 1e-9]
+        return ise((part["X_f_true"] - part["X_fR"]).to_numpy())
+    if key in ("time_limit_hits", "gap_max"):
+        return np.nan if mip is None or mip.get(key) is None else float(mip[key])
+    if key == "fallbacks":
+        return np.nan if mip is None else float(sum(v for f, v in mip["fallbacks"].items()
+                                                    if f != "none"))
+    if key == "solver_source":
+        return np.nan if "mip_source" not in ts else float((ts["mip_source"] == "solver").sum())
+    v = m.get(key)
+    return np.nan if v is None else float(v)
 
 
 def ran_methods(spec: TableSpec, results: dict) -> list[str]:
@@ -247,13 +330,19 @@ def write_tables(table: str, results: dict, summary: dict, out: Path) -> None:
              f"Ours (mean ± standard deviation over {summary['seeds']} seed(s)), the paper's "
              "value in brackets. Metrics as in docs/design.md section 5; X_f in %, t in s.", "",
              head, "|" + "---|" * (len(methods) + 1)]
-    for k, label in ROWS.items():
+    rows = {**ROWS, **spec.rows}
+    if "ISE_common" in rows:
+        rows["ISE_common"] = f"ISE over the first {common_window(results):g} s"
+    for k, label in rows.items():
         cells = [_cell(df.loc[k, m], df.loc[k, f"{m}_std"], df.loc[k, f"{m}_paper"])
                  for m in methods]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     dur = summary["duration_s"]
+    capped = {m: v["duration"] for m, v in spec.variants.items() if "duration" in v
+              and m in methods}
     lines += ["", f"{summary['runs']} runs of {'1800 (the scenario)' if dur is None else f'{dur:g}'}"
-              f" s each ({summary['ran']} run now), wall time {summary['wall_s']:.0f} s on "
+              f" s each" + ("".join(f", {m} at most {d:g} s" for m, d in capped.items()))
+              + f" ({summary['ran']} run now), wall time {summary['wall_s']:.0f} s on "
               f"{summary['workers'] or 1} worker(s): {summary['where']}.", ""]
     write_text(out / "table.md", "\n".join(lines))
     plot_methods(results, spec, out / "figure.png")

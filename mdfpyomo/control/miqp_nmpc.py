@@ -1,0 +1,601 @@
+"""Problem (17) with model (1), the dryer linearised and condensed: a small MIQP.
+
+The nonlinear problem (17) of :class:`mdfpyomo.control.nmpc.NMPC` (its
+model, built once) is linearised at every execution about the previous
+plan shifted by one sample, and condensed to the flap positions.  With z
+the positions the dryer sees (u_a(k) during sample k = 0..H_c-1, the tail
+position u_a(H_c) from sample H_c on) and the steady-state input u_s::
+
+    z = [u_a,i(k), k = 0..H_c-1;  u_a,i(H_c);  u_s,i],   i in (a_c, a_f)   (24 numbers)
+
+1. **Simulation at z0** (the shifted plan): the collocated dryer and the
+   steady-state block, with the inputs at z0 and the numbers of this
+   execution (state, history, disturbances, estimates), are solved for
+   their states x by Newton's method on the equalities c(x, z0) = 0
+   (sparse LU, :func:`scipy.sparse.linalg.splu`; no Ipopt).
+2. **Sensitivities**: S = dx/dz = -(dc/dx)^-1 dc/dz at that point.  The
+   dryer's tail and the steady state share one Var (u_s) in the NLP; its
+   Jacobian column is split by rows (dryer rows -> tail, steady-state rows
+   -> u_s), which is exact because c is linear in that column's
+   contributions row by row.
+3. **The MIQP**, in z, the commands u(k) and the binaries of model (1)
+   (:func:`mdfpyomo.stiction.mip.build_stick_slip`, the same disjunctions
+   as the MINLP, ``gdp.bigm`` with the M of the bounds)::
+
+       min   sum_r w_r (r0_r + A_r (z - z0))^2              tracking and regulariser
+           + sum_k w_u (u(k) - u(k-1))^2 + w_sp (s_pos + s_neg) + w_soft (s_lo + s_hi)
+       s.t.  model (1) on u(0..H_c-1), u_s  ->  u_a(0..H_c)   (disjunctions)
+             X_fs0 + S_Xfs (z - z0) - X_fR = s_pos - s_neg
+             T_in0(t_j) + S_T(t_j) (z - z0) + s_lo >= 160,  ... - s_hi <= 210,  j >= 1
+             160 <= T_ins0 + S_Ts (z - z0) <= 210
+             |u(k) - u(k-1)| <= 5,  |u_s - u(H_c-1)| <= 5,  5 <= u, u_s <= 100
+
+   with the residual rows r of (17)'s quadratic terms: X_f(t_j) - X_fs
+   (w_X), T_in(t_j) - T_ins (w_T), T_ins - T_in_ref (w_Tref) and
+   a_c,s + a_f,s - sum_ref (w_sum).  The quadratic form is assembled in
+   numpy (H = A' W A, 24 x 24), so the Pyomo model has 300 quadratic terms,
+   not the square of 120 expanded sums; it enters the model as
+   sum_j lam_j (v_j'z - y*_j)^2 over the eigenvectors of H (24 more
+   variables and equalities), whose terms are as small as the cost itself
+   (SCIP cannot resolve the z'Hz form, see :func:`build_miqp`).  One change from (17): the T_in
+   limits' slacks are one per side (an L-infinity penalty) instead of one
+   per sample, to stay within 200 variables (Gurobi's bundled licence for
+   quadratic problems, docs/design.md section 3): 20 commands, 2 u_s,
+   22 positions, 66 binaries, 4 slacks, 24 eigen-coordinates = 138
+   variables.
+
+The MIQP is the same Pyomo model for Gurobi (``gurobi_direct_minlp`` of
+pyomo.contrib.solver, which passes the quadratic objective as such) and
+SCIP (``scip_direct``); :class:`CondensedMIQP` holds one execution's numbers
+and reads and writes JSON, so a recorded problem can be solved again by
+either solver (studies/mip_vs_smooth/same_problem.py).
+
+Each step has ``MIPConfig.time_limit`` s: what is left after the
+linearisation goes to the solver.  At the limit its incumbent is used if it
+has one, else the shifted previous plan, else the last command is held.
+The applied plan's predicted dryer point (x + S dz) is the start of the
+next execution's Newton iterations.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pyomo.environ as pyo
+from pyomo.environ import units as u
+from scipy.sparse.linalg import splu
+
+from mdfpyomo.control.kept_nlp import SolveStats
+from mdfpyomo.control.mip_nmpc import MIPConfig, MIPResult
+from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, no_target
+from mdfpyomo.control.scip import Scip
+from mdfpyomo.model.dryer import DryerConfig
+from mdfpyomo.parameters import Parameters
+from mdfpyomo.stiction.mip import StickSlipConfig, build_stick_slip, transform
+
+log = logging.getLogger("mdfpyomo.control.miqp")
+
+#: Pyomo (pyomo.contrib.solver) solver of each MIQP solver name (scip: with the
+#: ranged-constraint fix of :mod:`mdfpyomo.control.scip`).
+MIQP_SOLVERS = {"gurobi": "gurobi_direct_minlp", "scip": "scip_direct"}
+
+
+class LinearisationError(RuntimeError):
+    """Newton's method found no dryer trajectory at the linearisation point."""
+
+
+@dataclass(frozen=True)
+class CondensedMIQP:
+    """The numbers of one MIQP (module docstring), in %, degC and the weights of (17).
+
+    Attributes
+    ----------
+    H_c : control horizon, samples.
+    z0 : the linearisation point (2 H_c + 4,), flap-major per move: u_a(k)
+        for k = 0..H_c-1 (a_c, a_f), u_a(H_c), u_s.
+    Q, g, const : the tracking and regulariser cost z'Qz + g'z + const.
+    T_in0, S_T : T_in at the sample points after t0 (n,) and dT_in/dz (n, 24).
+    X_fs0, S_Xfs, T_ins0, S_Ts : the steady state's X_f and T_in and their
+        gradients (24,).
+    pos0 : the measured flap positions, %.
+    u_prev : the last commands u(-1), %.
+    X_fR : set point, %.
+    cfg : the NMPC's weights and limits (w_u, w_sp, w_soft, T_in_min,
+        T_in_max, u_min, u_max, du_max) as a dict.
+    """
+
+    H_c: int
+    z0: np.ndarray
+    Q: np.ndarray
+    g: np.ndarray
+    const: float
+    T_in0: np.ndarray
+    S_T: np.ndarray
+    X_fs0: float
+    S_Xfs: np.ndarray
+    T_ins0: float
+    S_Ts: np.ndarray
+    pos0: dict
+    u_prev: dict
+    X_fR: float
+    cfg: dict
+
+    def to_json(self, path: str | Path) -> None:
+        """Write the problem to a JSON file."""
+        doc = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
+               for k, v in self.__dict__.items()}
+        Path(path).write_text(json.dumps(doc) + "\n")
+
+    @classmethod
+    def from_json(cls, path: str | Path) -> "CondensedMIQP":
+        """Read a problem written by :meth:`to_json`."""
+        doc = json.loads(Path(path).read_text())
+        arrays = ("z0", "Q", "g", "T_in0", "S_T", "S_Xfs", "S_Ts")
+        return cls(**{k: (np.asarray(v, dtype=float) if k in arrays else v)
+                      for k, v in doc.items()})
+
+
+def z_index(H_c: int, j: int, k: int) -> int:
+    """Position in z of flap ``j`` at move ``k`` (k = H_c: the tail, H_c + 1: u_s)."""
+    return 2 * k + j
+
+
+#: Ways of writing the MIQP's convex cost (:func:`build_miqp`).
+COST_FORMS = ("epigraph", "objective")
+
+
+def build_miqp(p: CondensedMIQP, stick: StickSlipConfig = StickSlipConfig(),
+               form: str = "epigraph"):
+    """The MIQP of ``p`` as a Pyomo model (model (1) transformed by ``stick``'s option).
+
+    ``form``: ``epigraph`` bounds each square of the cost by its own variable
+    (sq_j >= lam_j mode_j^2, a MIQCP with a linear objective), ``objective``
+    puts the squares into the objective (a MIQP).  The same problem; which
+    one a solver finishes sooner differs (docs/mip.md).
+
+    Returns
+    -------
+    ConcreteModel with the commands ``u[i, k]``, ``u_s[i]``, the positions
+    ``stick.u_a[i, k]`` and the objective ``obj``.
+    """
+    c, H_c = p.cfg, p.H_c
+    q = pyo.ConcreteModel(name="miqp")
+    q.flaps = pyo.Set(initialize=FLAPS, ordered=True)
+    q.moves = pyo.RangeSet(0, H_c - 1)
+    q.u = pyo.Var(q.flaps, q.moves, bounds=(c["u_min"], c["u_max"]), units=u.percent,
+                  initialize=lambda q, i, k: p.z0[z_index(H_c, FLAPS.index(i), k)],
+                  doc="commands u(k), %")
+    q.u_s = pyo.Var(q.flaps, bounds=(c["u_min"], c["u_max"]), units=u.percent,
+                    initialize=lambda q, i: p.z0[z_index(H_c, FLAPS.index(i), H_c + 1)],
+                    doc="steady-state input, %")
+    q.pos0 = pyo.Var(q.flaps, units=u.percent, doc="measured positions u_a(-1), %")
+    for i in FLAPS:
+        q.pos0[i].fix(p.pos0[i])
+    q.stick = pyo.Block()
+    build_stick_slip(q.stick, FLAPS, H_c + 1,
+                     command=lambda i, k: q.u[i, k] if k < H_c else q.u_s[i],
+                     start=lambda i: q.pos0[i], cfg=stick)
+    for i in FLAPS:
+        for k in range(H_c + 1):
+            q.stick.u_a[i, k].set_value(p.z0[z_index(H_c, FLAPS.index(i), k)])
+    transform(q, q.stick, stick)
+    z = [q.stick.u_a[i, k] for k in range(H_c + 1) for i in FLAPS] + [q.u_s[i] for i in FLAPS]
+
+    def lin(v0, grad):
+        return v0 + sum(float(grad[a]) * (z[a] - float(p.z0[a])) for a in range(len(z))
+                        if grad[a] != 0.0)
+
+    q.s_pos = pyo.Var(bounds=(0, None), initialize=0.0, units=u.percent)
+    q.s_neg = pyo.Var(bounds=(0, None), initialize=0.0, units=u.percent)
+    q.s_lo = pyo.Var(bounds=(0, None), initialize=0.0, units=u.K, doc="largest T_in < 160, K")
+    q.s_hi = pyo.Var(bounds=(0, None), initialize=0.0, units=u.K, doc="largest T_in > 210, K")
+    q.offset_eqn = pyo.Constraint(expr=lin(p.X_fs0, p.S_Xfs) - p.X_fR == q.s_pos - q.s_neg)
+    q.T_ins_eqn = pyo.Constraint(expr=pyo.inequality(c["T_in_min"], lin(p.T_ins0, p.S_Ts),
+                                                     c["T_in_max"]))
+    q.pts = pyo.RangeSet(0, len(p.T_in0) - 1)
+    q.T_in_lo_eqn = pyo.Constraint(q.pts, rule=lambda q, j: lin(p.T_in0[j], p.S_T[j]) + q.s_lo
+                                   >= c["T_in_min"])
+    q.T_in_hi_eqn = pyo.Constraint(q.pts, rule=lambda q, j: lin(p.T_in0[j], p.S_T[j]) - q.s_hi
+                                   <= c["T_in_max"])
+
+    def du(i, k):
+        return q.u[i, k] - (p.u_prev[i] if k == 0 else q.u[i, k - 1])
+    q.du_eqn = pyo.Constraint(q.flaps, q.moves,
+                              rule=lambda q, i, k: (-c["du_max"], du(i, k), c["du_max"]))
+    q.du_final_eqn = pyo.Constraint(
+        q.flaps, rule=lambda q, i: (-c["du_max"], q.u_s[i] - q.u[i, H_c - 1], c["du_max"]))
+    # z'Qz + g'z + c as a sum of squares, Q = V diag(lam) V': with y = V'z,
+    # lam y^2 + h y = lam (y - y*)^2 - h^2 / (4 lam), y* = -h / (2 lam).  Written
+    # in z the terms are ~1e6 and cancel to the optimum's ~1e-3, which SCIP's
+    # tolerances cannot resolve (it stalled at 106 against Gurobi's 0.0019).
+    lam, V = np.linalg.eigh(p.Q)
+    h = V.T @ p.g
+    keep = lam > 1e-9 * max(float(lam.max()), 1e-300)
+    y_star = np.where(keep, -h / (2.0 * np.where(keep, lam, 1.0)), 0.0)
+    const = float(p.const) - float(np.sum(np.where(keep, h * h / (4.0 * np.where(keep, lam, 1.0)),
+                                                   0.0)))
+    q.modes = pyo.Set(initialize=[int(j) for j in np.flatnonzero(keep)], ordered=True)
+    q.mode = pyo.Var(q.modes, initialize=0.0, doc="v_j'z - y*_j, the cost's eigen-coordinates")
+    q.mode_eqn = pyo.Constraint(q.modes, rule=lambda q, j: q.mode[j] == sum(
+        float(V[a, j]) * z[a] for a in range(len(z)) if V[a, j] != 0.0) - float(y_star[j]))
+    flat = sum(float(h[j]) * sum(float(V[a, j]) * z[a] for a in range(len(z)))
+               for j in np.flatnonzero(~keep))
+    # each square bounded by its own epigraph variable: a separable convex
+    # problem, whose outer approximation SCIP closes in a few cuts per term
+    # (with one quadratic objective it stalled in the root node's cut loop)
+    if form not in COST_FORMS:
+        raise ValueError(f"unknown cost form {form!r}; use {', '.join(COST_FORMS)}")
+    if form == "epigraph":
+        q.sq = pyo.Var(q.modes, bounds=(0, None), initialize=0.0, doc="lam_j (v_j'z - y*_j)^2")
+        q.sq_eqn = pyo.Constraint(q.modes,
+                                  rule=lambda q, j: q.sq[j] >= float(lam[j]) * q.mode[j] ** 2)
+        q.sq_du = pyo.Var(q.flaps, q.moves, bounds=(0, None), initialize=0.0, doc="w_u du(k)^2")
+        q.sq_du_eqn = pyo.Constraint(q.flaps, q.moves, rule=lambda q, i, k:
+                                     q.sq_du[i, k] >= c["w_u"] * du(i, k) ** 2)
+        track = sum(q.sq[j] for j in q.modes)
+        moves = sum(q.sq_du[i, k] for i in FLAPS for k in q.moves)
+    else:
+        track = sum(float(lam[j]) * q.mode[j] ** 2 for j in q.modes)
+        moves = sum(c["w_u"] * du(i, k) ** 2 for i in FLAPS for k in q.moves)
+    q.cost_track = pyo.Expression(expr=track + flat + const)
+    q.cost_du = pyo.Expression(expr=moves)
+    q.obj = pyo.Objective(expr=q.cost_track + q.cost_du + c["w_sp"] * (q.s_pos + q.s_neg)
+                          + c["w_soft"] * (q.s_lo + q.s_hi))
+    return q
+
+
+def solve_miqp(q, solver: str, time_limit: float, options: dict | None = None,
+               start: bool = False, rel_gap: float | None = None):
+    """Solve the MIQP ``q`` with ``gurobi`` or ``scip``; loads the incumbent if any.
+
+    ``start``: the model's current values are a start (:func:`set_start`):
+    SCIP gets every variable with a value, Gurobi the binaries.
+    ``rel_gap``: stop at this relative gap (the solver's default if None).
+
+    Returns
+    -------
+    (status, incumbent, bound, found): the termination condition's name,
+    the incumbent's objective (NaN without one), the best bound (-inf
+    without one), whether an incumbent was loaded.
+    """
+    from pyomo.contrib.solver.common.factory import SolverFactory
+    from pyomo.contrib.solver.common.results import SolutionStatus
+
+    if solver not in MIQP_SOLVERS:
+        raise ValueError(f"unknown MIQP solver {solver!r}; use {', '.join(MIQP_SOLVERS)}")
+    opts = dict(options or {})
+    if solver == "scip":
+        opts.setdefault("display/verblevel", 0)  # DESIGN.md section 6: the pipe can deadlock
+    else:
+        opts.setdefault("OutputFlag", 0)
+        opts.setdefault("Threads", 1)
+        # outer approximation of the epigraph constraints: 1.35 s against
+        # 1.73 s (automatic) and > 30 s (QCP relaxations) on a recorded problem
+        opts.setdefault("MIQCPMethod", 1)
+    opt = Scip() if solver == "scip" else SolverFactory(MIQP_SOLVERS[solver])
+    res = opt.solve(
+        q, time_limit=max(time_limit, 1e-3), load_solutions=False,
+        raise_exception_on_nonoptimal_result=False, solver_options=opts,
+        warmstart_discrete_vars=start, **({} if rel_gap is None else {"rel_gap": rel_gap}))
+    found = res.solution_status in (SolutionStatus.optimal, SolutionStatus.feasible)
+    if found:
+        res.solution_loader.load_vars()
+    incumbent = (float(res.incumbent_objective)
+                 if found and res.incumbent_objective is not None else math.nan)
+    bound = float(res.objective_bound) if res.objective_bound is not None else -math.inf
+    return res.termination_condition.name, incumbent, bound, found
+
+
+def set_start(q, commands: np.ndarray, u_s: np.ndarray, stick: StickSlipConfig) -> None:
+    """Put a feasible start into MIQP ``q``: ``commands`` (H_c, 2) and ``u_s`` played
+    through model (1) from the measured positions give u_a and the binaries.
+
+    The other continuous variables are left without a value (SCIP completes them).
+    """
+    from mdfpyomo.plant.actuators import Sticky
+    from mdfpyomo.plant.parameters import ActuatorParameters
+
+    H_c = len(commands)
+    for j, i in enumerate(FLAPS):
+        act = Sticky(ActuatorParameters(f_s=stick.f_s, S=0.0, J=0.0, a_min=stick.lo,
+                                        a_max=stick.hi))
+        pos = act.reset(q.pos0[i].value)
+        for k in range(H_c + 1):
+            cmd = float(commands[k, j]) if k < H_c else float(u_s[j])
+            (q.u[i, k] if k < H_c else q.u_s[i]).set_value(cmd, skip_validation=True)
+            new = act(cmd)
+            q.stick.u_a[i, k].set_value(new)
+            state = "stuck" if new == pos else ("up" if new > pos else "down")
+            for name in ("stuck", "up", "down"):
+                getattr(q.stick, name)[i, k].binary_indicator_var.set_value(int(name == state))
+            pos = new
+    for comp in (q.mode, getattr(q, "sq", None), getattr(q, "sq_du", None), q.s_pos, q.s_neg,
+                 q.s_lo, q.s_hi):
+        for v in (comp.values() if comp is not None else ()):
+            v.set_value(None)
+
+
+def first_move(q) -> dict:
+    """u(0) of a solved MIQP, %."""
+    return {i: float(q.u[i, 0].value) for i in FLAPS}
+
+
+class MIQPNMPC(NMPC):
+    """Problem (17) with model (1), linearised and condensed (module docstring).
+
+    Parameters
+    ----------
+    params, cfg, dryer_cfg : as :class:`NMPC` (its compensation must be none).
+    mip : solver (``gurobi`` or ``scip``), time limit and model (1) options;
+        ``formulation`` must be ``miqp``.
+    newton_tol : residual of the dryer's equalities that ends Newton's method.
+    newton_max_iter : its largest number of iterations.
+    """
+
+    def __init__(self, params: Parameters, cfg: NMPCConfig = NMPCConfig(),
+                 dryer_cfg: DryerConfig = DryerConfig(),
+                 mip: MIPConfig = MIPConfig(solver="gurobi", formulation="miqp"),
+                 newton_tol: float = 1e-8, newton_max_iter: int = 10):
+        if mip.formulation != "miqp":
+            raise ValueError(f"MIQPNMPC solves the miqp formulation, not {mip.formulation}")
+        if cfg.compensation.method != "none":
+            raise ValueError("MIQPNMPC has model (1) in place of a compensation; "
+                             f"got {cfg.compensation.method}")
+        self.mip = mip
+        self.newton_tol, self.newton_max_iter = newton_tol, newton_max_iter
+        super().__init__(params, cfg, dryer_cfg)
+        self._setup_linearisation()
+        self._plan = None        # {"u_a": (H_c+1, 2), "u_s": (2,), "u": (H_c, 2)} applied
+        self.last_problem = None  # the CondensedMIQP of the last execution
+        self._step = 0
+        if mip.record:
+            Path(mip.record).mkdir(parents=True, exist_ok=True)
+
+    def _build(self):
+        m = super()._build()
+        pts = self._sample_pts
+        # outputs as Vars, so that one sparse solve gives their sensitivities too
+        m.T_in_out = pyo.Var(pts, units=u.delta_degC, initialize=180.0, doc="T_in(t_j), degC")
+        m.T_in_out_eqn = pyo.Constraint(pts, rule=lambda m, t: m.T_in_out[t] == m.dryer.T_in[t])
+        m.T_ins_out = pyo.Var(units=u.delta_degC, initialize=180.0, doc="T_in,s, degC")
+        m.T_ins_out_eqn = pyo.Constraint(expr=m.T_ins_out == m.ss.T_in[0])
+        return m
+
+    def _setup_linearisation(self) -> None:
+        """Rows, state columns and input columns of the dryer's equalities."""
+        m, d, nlp = self.m, self.m.dryer, self.kept.nlp
+        H_c = self.cfg.H_c
+        eqs = [c for c in nlp.get_pyomo_equality_constraints() if c is not m.offset_eqn]
+        self._rows = np.asarray(nlp.get_equality_constraint_indices(eqs), dtype=int)
+        in_ss = np.array([_within(c, m.ss) or c is m.T_ins_out_eqn for c in eqs])
+        inputs = [m.u[i, k] for k in range(H_c) for i in FLAPS] + [getattr(m.ss, i)[0]
+                                                                   for i in FLAPS]
+        self._in_cols = self.kept.primal_indices(inputs)
+        held = set(self.kept.primal_indices(self._parameter_vars()).tolist())
+        jac = nlp.evaluate_jacobian_eq().tocsr()[self._rows]
+        used = np.unique(jac.tocoo().col)
+        inp = set(self._in_cols.tolist())
+        self._states = np.array([j for j in used if j not in held and j not in inp], dtype=int)
+        if len(self._states) != len(self._rows):
+            raise RuntimeError(f"the dryer's equalities are not square in its states: "
+                               f"{len(self._rows)} rows, {len(self._states)} states")
+        self._ss_rows = in_ss
+        pts = [t for t in self._sample_pts if t > m.time.first()]
+        spos = {j: a for a, j in enumerate(self._states)}
+
+        def state_pos(vars_):
+            return np.array([spos[j] for j in self.kept.primal_indices(vars_)], dtype=int)
+        self._out = {
+            "X_f": state_pos([d.X_f[t] for t in pts]),
+            "T_in": state_pos([m.T_in_out[t] for t in self._sample_pts]),
+            "X_fs": state_pos([m.ss.X_f[0]])[0],
+            "T_ins": state_pos([m.T_ins_out])[0],
+        }
+        self._X_f0_col = self.kept.primal_indices([d.X_f[m.time.first()]])[0]
+
+    # ------------------------------------------------------------------ solve
+    def initialise(self, positions: dict, disturbances: dict, estimates: dict) -> None:
+        super().initialise(positions, disturbances, estimates)
+        m = self.m
+        for t in m.T_in_out:
+            m.T_in_out[t].set_value(pyo.value(m.dryer.T_in[t]))
+        m.T_ins_out.set_value(pyo.value(m.ss.T_in[0]))
+
+    def solve(self, state: dict, X_history: np.ndarray, positions: dict, u_prev: dict,
+              disturbances: dict, estimates: dict, X_fR: float) -> MIPResult:
+        """One execution; the arguments are those of :meth:`NMPC.solve`."""
+        t_start = time.perf_counter()
+        first = not self._initialised
+        if first:
+            self.initialise(positions, disturbances, estimates)
+            x = self.kept.read_primals()
+        else:
+            x = self._x[self._shift]
+        self._load_numbers(x, state, X_history, positions, u_prev, disturbances, estimates, X_fR)
+        z0 = self._shifted_point(positions)
+        x[self._in_cols] = np.concatenate([z0[:2 * self.cfg.H_c], z0[-2:]])
+        try:
+            x, S, newton = self._linearise(x)
+        except LinearisationError as exc:
+            log.warning("linearisation failed: %s", exc)
+            return self._failed(u_prev, time.perf_counter() - t_start, str(exc), positions)
+        p = self._condense(x, S, z0, positions, u_prev, X_fR)
+        self.last_problem = p
+        if self.mip.record:
+            p.to_json(Path(self.mip.record) / f"step{self._step:04d}.json")
+        self._step += 1
+        linearise_s = time.perf_counter() - t_start
+        q = build_miqp(p, self.mip.stick, form=self.form)
+        set_start(q, *self._start_plan(u_prev, positions), self.mip.stick)
+        # the solver gets what is left of the step, less a reserve for loading
+        # its answer and for the MHE of the next sample
+        left = max(self.mip.min_solver_s,
+                   self.mip.time_limit - (time.perf_counter() - t_start) - self.mip.reserve_s)
+        t_solver = time.perf_counter()
+        try:
+            status, incumbent, bound, found = solve_miqp(
+                q, self.mip.solver, left, self.mip.scip if self.mip.solver == "scip" else None,
+                start=True, rel_gap=self.mip.rel_gap)
+        except Exception as exc:  # a solver that fails is a failed step, not a crash
+            log.warning("%s failed on the MIQP: %s", self.mip.solver, exc)
+            status, incumbent, bound, found = f"error: {type(exc).__name__}", math.nan, -math.inf, False
+        solver_s = time.perf_counter() - t_solver
+        wall = time.perf_counter() - t_start
+        gap = (abs(incumbent - bound) / max(abs(incumbent), 1e-10)
+               if found and math.isfinite(bound) else math.nan)
+        stats = SolveStats(success=found, status=0 if found else -1, message=status,
+                           iterations=newton, wall_s=wall, ipopt_s=solver_s,
+                           objective=incumbent if found else math.nan)
+        extra = {"status": status, "gap": gap, "solver_s": solver_s, "linearise_s": linearise_s}
+        if not found:
+            self._x = x
+            return self._fallback_result(u_prev, stats, extra)
+        H_c = self.cfg.H_c
+        ua = np.array([[q.stick.u_a[i, k].value for i in FLAPS] for k in range(H_c + 1)])
+        plan = np.array([[q.u[i, k].value for i in FLAPS] for k in range(H_c)])
+        u_s = np.array([q.u_s[i].value for i in FLAPS])
+        self._plan = {"u_a": ua, "u_s": u_s, "u": plan}
+        self._last_plan = plan
+        z = np.concatenate([ua.ravel(), u_s])
+        x = x.copy()
+        x[self._states] += S @ (z - z0)  # the predicted trajectory: next execution's start
+        x[self._in_cols] = np.concatenate([ua[:H_c].ravel(), u_s])
+        self._x = x
+        X_fs = float(p.X_fs0 + p.S_Xfs @ (z - z0))
+        T_ins = float(p.T_ins0 + p.S_Ts @ (z - z0))
+        decision = {i: float(plan[0, j]) for j, i in enumerate(FLAPS)}
+        return MIPResult(u=decision, u_s={i: float(u_s[j]) for j, i in enumerate(FLAPS)},
+                         X_fs=X_fs, T_ins=T_ins, plan=plan, stats=stats, success=True,
+                         fallback="none", source="solver", **extra,
+                         predicted={i: float(ua[0, j]) for j, i in enumerate(FLAPS)})
+
+    @property
+    def form(self) -> str:
+        """The cost form of the MIQP (``MIPConfig.miqp_form``, ``auto`` resolved)."""
+        if self.mip.miqp_form != "auto":
+            return self.mip.miqp_form
+        return "objective" if self.mip.solver == "gurobi" else "epigraph"
+
+    def _start_plan(self, u_prev: dict, positions: dict):
+        """The solvers' start: the previous commands one sample on (at rest: hold)."""
+        cfg = self.cfg
+        if self._plan is None:
+            cmds = np.tile([u_prev[i] for i in FLAPS], (cfg.H_c, 1))
+            return cmds, np.array([positions[i] for i in FLAPS])
+        u_s = self._plan["u_s"]
+        cmds = np.vstack([self._plan["u"][1:], u_s[None, :]])
+        return np.clip(cmds, cfg.u_min, cfg.u_max), u_s
+
+    def _shifted_point(self, positions: dict) -> np.ndarray:
+        """z0: the previous plan's positions one sample on (at rest the first time)."""
+        H_c = self.cfg.H_c
+        if self._plan is None:
+            pos = np.array([positions[i] for i in FLAPS])
+            return np.tile(pos, H_c + 2)
+        ua, u_s = self._plan["u_a"], self._plan["u_s"]
+        moves = np.vstack([ua[1:H_c + 1], ua[H_c:H_c + 1]])[:H_c]
+        # the tail and the steady state are one Var in the NLP: both at u_s
+        return np.concatenate([moves.ravel(), u_s, u_s])
+
+    def _linearise(self, x: np.ndarray):
+        """Newton on the dryer's equalities at the inputs in ``x``; (x, S, iterations)."""
+        nlp, rows, st = self.kept.nlp, self._rows, self._states
+        for it in range(self.newton_max_iter + 1):
+            nlp.set_primals(x)
+            try:
+                c = nlp.evaluate_eq_constraints()[rows]
+                jac = nlp.evaluate_jacobian_eq().tocsc()[rows]
+            except Exception as exc:  # an AMPL evaluation error (log of a negative, say)
+                raise LinearisationError(f"evaluation failed at Newton iteration {it}: "
+                                         f"{exc}") from None
+            jx = jac[:, st]
+            try:
+                lu = splu(jx.tocsc())
+            except RuntimeError as exc:
+                raise LinearisationError(f"singular dryer Jacobian: {exc}") from None
+            res = float(np.max(np.abs(c))) if c.size else 0.0
+            if not math.isfinite(res):
+                raise LinearisationError(f"residual not finite at Newton iteration {it}")
+            if res <= self.newton_tol:
+                break
+            if it == self.newton_max_iter:
+                raise LinearisationError(f"Newton's residual {res:.3g} after {it} iterations")
+            x = x.copy()
+            x[st] -= lu.solve(c)
+        ju = jac[:, self._in_cols].toarray()
+        H_c = self.cfg.H_c
+        n_moves = 2 * H_c
+        # split u_s's columns: dryer rows -> the tail position, steady-state rows -> u_s
+        tail = ju[:, n_moves:].copy()
+        tail[self._ss_rows] = 0.0
+        ss = ju[:, n_moves:].copy()
+        ss[~self._ss_rows] = 0.0
+        jz = np.hstack([ju[:, :n_moves], tail, ss])
+        S = -lu.solve(jz)
+        return x, S, it
+
+    def _condense(self, x, S, z0, positions, u_prev, X_fR) -> CondensedMIQP:
+        """The MIQP's numbers at the linearisation ``x``, ``S``."""
+        cfg, o, st = self.cfg, self._out, self._states
+        xs = x[st]
+        n = S.shape[1]
+        X_f0 = np.concatenate([[x[self._X_f0_col]], xs[o["X_f"]]])
+        S_X = np.vstack([np.zeros(n), S[o["X_f"]]])
+        T0, S_Tall = xs[o["T_in"]], S[o["T_in"]]  # from t0 on (at t0 it has no sensitivity)
+        X_fs0, S_Xfs = float(xs[o["X_fs"]]), S[o["X_fs"]]
+        T_ins0, S_Ts = float(xs[o["T_ins"]]), S[o["T_ins"]]
+        ones = np.zeros(n)
+        ones[-2:] = 1.0
+        r0 = np.concatenate([X_f0 - X_fs0, T0 - T_ins0, [T_ins0 - cfg.T_in_ref],
+                             [float(z0[-2:].sum()) - cfg.sum_ref]])
+        A = np.vstack([S_X - S_Xfs, S_Tall - S_Ts, S_Ts[None, :], ones[None, :]])
+        w = np.concatenate([np.full(len(X_f0), cfg.w_X), np.full(len(T0), cfg.w_T),
+                            [cfg.w_Tref], [cfg.w_sum]])
+        Q = A.T @ (w[:, None] * A)
+        b = A.T @ (w * r0)
+        g = 2.0 * b - 2.0 * Q @ z0
+        const = float(z0 @ Q @ z0 - 2.0 * b @ z0 + r0 @ (w * r0))
+        keys = ("w_u", "w_sp", "w_soft", "T_in_min", "T_in_max", "u_min", "u_max", "du_max")
+        return CondensedMIQP(
+            H_c=cfg.H_c, z0=z0, Q=0.5 * (Q + Q.T), g=g, const=const, T_in0=T0[1:],
+            S_T=S_Tall[1:], X_fs0=X_fs0, S_Xfs=S_Xfs, T_ins0=T_ins0, S_Ts=S_Ts,
+            pos0={i: float(positions[i]) for i in FLAPS},
+            u_prev={i: float(u_prev[i]) for i in FLAPS}, X_fR=float(X_fR),
+            cfg={k: float(getattr(cfg, k)) for k in keys})
+
+    def _fallback_result(self, u_prev: dict, stats: SolveStats, extra: dict) -> MIPResult:
+        move, fallback = self._fallback_move(u_prev)
+        if self._plan is not None and fallback == "shifted-plan":
+            # one sample on, so that the next execution's shift is the second
+            ua = self._plan["u_a"]
+            self._plan = {**self._plan, "u_a": np.vstack([ua[1:], ua[-1:]]),
+                          "u": self._last_plan}
+        return MIPResult(u={i: float(move[j]) for j, i in enumerate(FLAPS)},
+                         plan=self._last_plan, stats=stats, success=False, fallback=fallback,
+                         source="fallback", **extra, **no_target())
+
+    def _failed(self, u_prev, wall, message, positions) -> MIPResult:
+        """A step whose linearisation failed: the fallback, and rest the next start."""
+        self._x = self.kept.read_primals()
+        self._initialised = False  # the next execution starts from the steady state again
+        stats = SolveStats(success=False, status=-1, message=message, iterations=0,
+                           wall_s=wall, ipopt_s=0.0, objective=math.nan)
+        return self._fallback_result(u_prev, stats, {"status": "linearisation failed",
+                                                     "gap": math.nan, "solver_s": 0.0,
+                                                     "linearise_s": wall})
+
+
+def _within(component, block) -> bool:
+    """True if ``component`` lies inside ``block`` (at any depth)."""
+    b = component.parent_block()
+    while b is not None:
+        if b is block:
+            return True
+        b = b.parent_block()
+    return False

@@ -1,0 +1,169 @@
+"""The linearised, condensed MIQP of model (1) (real Gurobi and SCIP solves)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+import pyomo.environ as pyo
+
+pytest.importorskip("gurobipy")
+pytest.importorskip("pyscipopt")
+
+from mdfpyomo.control.mip_nmpc import MIPConfig  # noqa: E402
+from mdfpyomo.control.miqp_nmpc import (CondensedMIQP, MIQPNMPC, build_miqp, first_move,  # noqa: E402
+                                        solve_miqp)
+from mdfpyomo.control.scip import Scip  # noqa: E402
+from mdfpyomo.loop.model_plant import ModelPlant  # noqa: E402
+from mdfpyomo.parameters import load_parameters  # noqa: E402
+
+P = load_parameters()
+OP = P.operating
+DIST = {"q_f": OP.q_f, "T_amb": OP.T_amb, "W_amb": OP.W_amb, "T_hot": OP.T_hot}
+EST = {"X0": OP.X0, "gamma1": P.dryer.gamma1, "K_f": P.dryer.K_f, "K_T": P.dryer.K_T}
+POS = {"a_c": OP.a_c, "a_f": OP.a_f}
+GUROBI = MIPConfig(solver="gurobi", formulation="miqp")
+
+
+def test_scip_keeps_the_constant_of_a_ranged_constraint():
+    # Pyomo 6.11 + PySCIPOpt 6.3 shift only one side by the body's constant:
+    # 10 <= x <= 60 became infeasible (lhs 160 > rhs 60)
+    m = pyo.ConcreteModel()
+    m.x = pyo.Var(bounds=(-100, 100))
+    m.c = pyo.Constraint(expr=pyo.inequality(160, m.x + 150, 210))
+    m.o = pyo.Objective(expr=m.x)
+    res = Scip().solve(m, solver_options={"display/verblevel": 0})
+    assert res.incumbent_objective == pytest.approx(10.0)
+    m.o.sense = pyo.maximize
+    assert Scip().solve(m, solver_options={"display/verblevel": 0}).incumbent_objective == \
+        pytest.approx(60.0)
+
+
+@pytest.fixture(scope="module")
+def rest():
+    """A MIQP NMPC at the nominal steady state, and the numbers of one execution."""
+    plant = ModelPlant(P, {**POS, **DIST, "X0": OP.X0})
+    plant.step(POS, {**DIST, "X0": OP.X0})
+    ctl = MIQPNMPC(P, mip=GUROBI)
+    tv = plant.true_values()
+    state = {"T_t": tv["T_t"], "X_f": tv["X_f"]}
+    return ctl, plant, state
+
+
+def _linearised(ctl, state, plant, z):
+    x = ctl.kept.read_primals()
+    ctl._load_numbers(x, state, plant.X_history(ctl.history_offsets()), POS, POS, DIST, EST,
+                      OP.X_fR)
+    H_c = ctl.cfg.H_c
+    x[ctl._in_cols] = np.concatenate([z[:2 * H_c], z[-2:]])
+    return ctl._linearise(x)
+
+
+def test_sensitivities_predict_the_collocated_dryer(rest):
+    ctl, plant, state = rest
+    ctl.initialise(POS, DIST, EST)
+    H_c, st, out = ctl.cfg.H_c, ctl._states, ctl._out
+    z0 = ctl._shifted_point(POS)
+    x0, S, _ = _linearised(ctl, state, plant, z0)
+    # the dryer's outputs do not depend on the steady state's input, X_fs not
+    # on the tail, and the first H_c samples not on the tail either
+    tail, ss = slice(2 * H_c, 2 * H_c + 2), slice(2 * H_c + 2, 2 * H_c + 4)
+    assert np.abs(S[out["X_f"]][:, ss]).max() == 0.0
+    assert np.abs(S[out["X_fs"], tail]).max() == 0.0
+    assert np.abs(S[out["X_f"][:H_c], tail]).max() < 1e-12
+    assert np.abs(S[out["X_f"][-1], tail]).max() > 1e-3
+    # open a_c by 1 % on every move, the tail and u_s (one Var in the NLP)
+    dz = np.zeros(len(z0))
+    dz[0::2] = 1.0
+    x1, _, _ = _linearised(ctl, state, plant, z0 + dz)
+    for name in ("X_f", "T_in"):
+        actual = x1[st][out[name]] - x0[st][out[name]]
+        predicted = S[out[name]] @ dz
+        assert np.abs(actual).max() > 1e-2  # a change worth predicting
+        assert np.abs(predicted - actual).max() <= 0.05 * np.abs(actual).max()
+
+
+def test_miqp_json_round_trip_and_both_forms_give_one_optimum(rest, tmp_path):
+    ctl, plant, state = rest
+    ctl._initialised = False
+    ctl._plan = None
+    hist = plant.X_history(ctl.history_offsets())
+    r = ctl.solve(state, hist, POS, POS, DIST, EST, OP.X_fR)
+    # the nominal flaps are not the regulariser's resting point: a real problem
+    assert r.success and r.source == "solver" and r.status in ("convergenceCriteriaSatisfied",
+                                                                "maxTimeLimit")
+    p = ctl.last_problem
+    p.to_json(tmp_path / "p.json")
+    p2 = CondensedMIQP.from_json(tmp_path / "p.json")
+    assert np.array_equal(p2.Q, p.Q) and p2.pos0 == p.pos0 and p2.cfg == p.cfg
+    objs = {}
+    for form in ("objective", "epigraph"):
+        q = build_miqp(p2, form=form)
+        status, obj, bound, found = solve_miqp(q, "gurobi", 30.0, rel_gap=1e-6)
+        assert found
+        objs[form] = obj
+        # the applied positions are model (1) of the commands
+        for i in ("a_c", "a_f"):
+            d = q.u[i, 0].value - p.pos0[i]
+            expect = p.pos0[i] if abs(d) <= 0.5 + 1e-5 else q.u[i, 0].value
+            assert q.stick.u_a[i, 0].value == pytest.approx(expect, abs=1e-5)
+    assert objs["epigraph"] == pytest.approx(objs["objective"], rel=1e-3)
+    # a set point 1 point up: the plan moves a flap by more than the band
+    r = ctl.solve(state, hist, POS, r.u, DIST, EST, OP.X_fR + 1.0)
+    assert r.success
+    assert max(abs(r.plan[:, 0] - POS["a_c"]).max(), abs(r.plan[:, 1] - POS["a_f"]).max()) > 0.5
+
+
+def test_time_limit_and_a_failed_linearisation_fall_back(rest):
+    ctl, plant, state = rest
+    ctl._initialised = False
+    ctl._plan = None
+    hist = plant.X_history(ctl.history_offsets())
+    first = ctl.solve(state, hist, POS, POS, DIST, EST, 11.0)
+    assert first.success
+    # 1 ms: the solver stops at its limit (with the start as incumbent, or none)
+    ctl.mip = dataclasses.replace(ctl.mip, time_limit=1e-3, min_solver_s=1e-3, reserve_s=0.0)
+    late = ctl.solve(state, hist, POS, first.u, DIST, EST, 11.0)
+    assert late.status == "maxTimeLimit" and late.columns["mip_time_limit_hit"]
+    assert late.success == (late.source == "solver")
+    # Newton allowed no iteration: the linearisation fails, the previous plan is shifted
+    ctl.mip = GUROBI
+    ctl.newton_max_iter = 0
+    plan = ctl._last_plan.copy()
+    failed = ctl.solve({**state, "X_f": state["X_f"] + 0.5}, hist, POS, late.u, DIST, EST, 11.0)
+    ctl.newton_max_iter = 10
+    assert not failed.success and failed.fallback == "shifted-plan"
+    assert failed.status == "linearisation failed"
+    assert [failed.u["a_c"], failed.u["a_f"]] == pytest.approx(list(plan[1]))
+
+
+def test_miqp_closed_loop_predicts_the_sticky_plant():
+    from mdfpyomo.loop.runner import LoopConfig, run_loop
+
+    cfg = LoopConfig(method="mip", duration=15.0, progress=False, mip=GUROBI)
+    r = run_loop(cfg, P)
+    ts = r.timeseries
+    assert len(ts) == 3 and (ts["mip_status"].astype(str) != "").all()
+    ok = ts["mip_fallback"] == "none"
+    assert ok.all()
+    for i in ("a_c", "a_f"):
+        assert ts[f"{i}_pos"].to_numpy() == pytest.approx(ts[f"mip_pred_{i}"].to_numpy(),
+                                                          abs=1e-4)
+    mip = r.metrics["mip"]
+    assert mip["formulation"] == "miqp" and mip["solver"] == "gurobi" and mip["steps"] == 3
+
+
+@pytest.mark.slow
+def test_gurobi_and_scip_give_the_same_first_move_on_a_recorded_problem(rest):
+    ctl, plant, state = rest
+    ctl._initialised = False
+    ctl._plan = None
+    ctl.solve(state, plant.X_history(ctl.history_offsets()), POS, POS, DIST, EST, OP.X_fR)
+    p = ctl.last_problem
+    moves = {}
+    for solver, form in (("gurobi", "objective"), ("scip", "epigraph")):
+        q = build_miqp(p, form=form)
+        status, obj, bound, found = solve_miqp(q, solver, 120.0, rel_gap=1e-6)
+        assert status == "convergenceCriteriaSatisfied", solver
+        moves[solver] = first_move(q)
+    for i in ("a_c", "a_f"):
+        assert moves["gurobi"][i] == pytest.approx(moves["scip"][i], abs=1e-3)
