@@ -3,7 +3,7 @@
 # check it (`mdfpyomo doctor`: a broken set-up stops here, naming the fix).
 PY := .venv/bin/python
 
-.PHONY: setup doctor demo test test-slow open-loop table1 table2 bench clean
+.PHONY: setup doctor demo test test-slow open-loop table1 table2 mip bench clean
 
 setup:
 	@bash scripts/setup.sh
@@ -30,6 +30,10 @@ table1: doctor
 
 table2: doctor
 	.venv/bin/mdfpyomo study table2 --out results/table2 --seeds 5 --workers $(WORKERS)
+
+# MIP against the smooth methods (docs/mip.md); needs the [mip] extra
+mip: doctor
+	.venv/bin/mdfpyomo study mip --out results/mip --workers $(WORKERS)
 
 bench: setup
 	$(PY) benchmarks/model_build.py

@@ -167,3 +167,31 @@ def test_gurobi_and_scip_give_the_same_first_move_on_a_recorded_problem(rest):
         moves[solver] = first_move(q)
     for i in ("a_c", "a_f"):
         assert moves["gurobi"][i] == pytest.approx(moves["scip"][i], abs=1e-3)
+
+
+def test_mip_study_caps_slow_variants_and_tables_the_mip_rows(tmp_path):
+    import pandas as pd
+
+    from mdfpyomo.loop.tables import run_specs, run_table
+    from mdfpyomo.parameters import nominal_path
+    from mdfpyomo.stiction.settings import load_compensation
+
+    comp = load_compensation()
+    specs = {s["method"]: s for s in run_specs("mip", 5, None, "p.toml", comp)}
+    assert specs["tanh-model"]["duration"] == 600.0 and specs["perfect"]["duration"] is None
+    assert specs["mip-mindtpy"]["duration"] == 300.0
+    assert specs["miqp-gurobi"]["loop_method"] == "mip"
+    assert specs["miqp-gurobi"]["mip"] == {"solver": "gurobi", "formulation": "miqp"}
+    # a cap never lengthens an asked duration
+    assert {s["method"]: s["duration"] for s in run_specs("mip", 5, 20.0, "p.toml", comp)
+            }["tanh-model"] == 20.0
+    with pytest.raises(ValueError, match="no method 'nocomp'"):
+        run_table("mip", tmp_path, nominal_path(), comp, methods=("nocomp",))
+    run_table("mip", tmp_path, nominal_path(), comp, duration=15.0, workers=0,
+              methods=("perfect", "miqp-gurobi"), progress=lambda line: None)
+    table = pd.read_csv(tmp_path / "table.csv", index_col="metric")
+    assert table.loc["duration_s", "perfect"] == 15.0
+    assert table.loc["solver_source", "miqp-gurobi"] == 3
+    assert np.isnan(table.loc["time_limit_hits", "perfect"])
+    md = (tmp_path / "table.md").read_text()
+    assert "ISE over the first 15 s" in md and "miqp-gurobi" in md

@@ -21,8 +21,10 @@ perfect); with the sticky flaps of model (1): ``nocomp`` (the controller
 does not know it), ``ext-windup`` (the compensator (18) between the NMPC
 and the flaps, the NMPC unaware), ``mpc-windup`` (the NMPC carries (19)-(21)
 and sends chi) and ``db-penalty`` (the NMPC's cost carries (22)-(24));
-``mip`` (the controller's problem contains model (1) as disjunctions,
-:mod:`mdfpyomo.control.mip_nmpc`; each step's MIP status, gap and fallback
+``mip`` (the controller's problem contains model (1) as disjunctions: the
+MINLP of :mod:`mdfpyomo.control.mip_nmpc`, or with ``MIPConfig.formulation
+= "miqp"`` the linearised MIQP of :mod:`mdfpyomo.control.miqp_nmpc`;
+each step's MIP status, gap and fallback
 are columns ``mip_*`` and counted under ``mip`` in the metrics) and
 ``tanh-model`` (the controller's problem contains the smoothed model
 (2)-(3) of the paper's reference [8], :mod:`mdfpyomo.control.tanh_nmpc`).

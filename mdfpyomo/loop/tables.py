@@ -327,8 +327,10 @@ def write_tables(table: str, results: dict, summary: dict, out: Path) -> None:
         df.to_csv(tmp, float_format="%.6g")
     head = "| metric | " + " | ".join(methods) + " |"
     lines = [f"# {spec.title}", "",
-             f"Ours (mean ± standard deviation over {summary['seeds']} seed(s)), the paper's "
-             "value in brackets. Metrics as in docs/design.md section 5; X_f in %, t in s.", "",
+             f"Ours (mean ± standard deviation over {summary['seeds']} seed(s))"
+             + (", the paper's value in brackets" if PAPER[table] else " (the paper has no "
+                "such table)")
+             + ". Metrics as in docs/design.md section 2; X_f in %, t in s.", "",
              head, "|" + "---|" * (len(methods) + 1)]
     rows = {**ROWS, **spec.rows}
     if "ISE_common" in rows:
