@@ -179,7 +179,7 @@ def test_mip_study_caps_slow_variants_and_tables_the_mip_rows(tmp_path):
     comp = load_compensation()
     specs = {s["method"]: s for s in run_specs("mip", 5, None, "p.toml", comp)}
     assert specs["tanh-model"]["duration"] == 600.0 and specs["perfect"]["duration"] is None
-    assert specs["mip-mindtpy"]["duration"] == 300.0
+    assert specs["mip-mindtpy"]["duration"] == 360.0
     assert specs["miqp-gurobi"]["loop_method"] == "mip"
     assert specs["miqp-gurobi"]["mip"] == {"solver": "gurobi", "formulation": "miqp"}
     # a cap never lengthens an asked duration

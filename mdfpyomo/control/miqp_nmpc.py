@@ -33,26 +33,32 @@ position u_a(H_c) from sample H_c on) and the steady-state input u_s::
    with the residual rows r of (17)'s quadratic terms: X_f(t_j) - X_fs
    (w_X), T_in(t_j) - T_ins (w_T), T_ins - T_in_ref (w_Tref) and
    a_c,s + a_f,s - sum_ref (w_sum).  The quadratic form is assembled in
-   numpy (H = A' W A, 24 x 24), so the Pyomo model has 300 quadratic terms,
-   not the square of 120 expanded sums; it enters the model as
-   sum_j lam_j (v_j'z - y*_j)^2 over the eigenvectors of H (24 more
-   variables and equalities), whose terms are as small as the cost itself
-   (SCIP cannot resolve the z'Hz form, see :func:`build_miqp`).  One change from (17): the T_in
-   limits' slacks are one per side (an L-infinity penalty) instead of one
-   per sample, to stay within 200 variables (Gurobi's bundled licence for
-   quadratic problems, docs/design.md section 3): 20 commands, 2 u_s,
-   22 positions, 66 binaries, 4 slacks, 24 eigen-coordinates = 138
-   variables.
+   numpy (H = A' W A, 24 x 24) and enters the model as
+   sum_j lam_j (v_j'z - y*_j)^2 over the eigenvectors v_j of H, so that
+   every term is as small as the cost (written as z'Hz + g'z + c its terms
+   are ~1e6 and cancel to ~1e-3; SCIP cannot resolve that).  One change
+   from (17): the T_in limits' slacks are one per side (an L-infinity
+   penalty) instead of one per sample, to stay within 200 variables
+   (Gurobi's bundled licence for quadratic problems, docs/design.md
+   section 3).
 
-The MIQP is the same Pyomo model for Gurobi (``gurobi_direct_minlp`` of
-pyomo.contrib.solver, which passes the quadratic objective as such) and
-SCIP (``scip_direct``); :class:`CondensedMIQP` holds one execution's numbers
-and reads and writes JSON, so a recorded problem can be solved again by
-either solver (studies/mip_vs_smooth/same_problem.py).
+Two forms of the same problem (:func:`build_miqp`, ``MIPConfig.miqp_form``):
+``objective`` (the squares in the objective: 138 variables, of them 20
+commands, 2 u_s, 22 positions, 66 binaries, 4 slacks, 24 eigen-coordinates)
+and ``epigraph`` (each square bounded by its own variable and a linear
+objective: 182 variables).  Gurobi (``gurobi_direct_minlp`` of
+pyomo.contrib.solver, which passes quadratic terms as such) is fastest on
+the first, SCIP (:class:`mdfpyomo.control.scip.Scip`) on the second;
+``auto`` gives each its own.  :class:`CondensedMIQP` holds one execution's
+numbers and reads and writes JSON, so that a recorded problem can be solved
+again by either solver in either form (studies/mip_vs_smooth/same_problem.py).
 
-Each step has ``MIPConfig.time_limit`` s: what is left after the
-linearisation goes to the solver.  At the limit its incumbent is used if it
-has one, else the shifted previous plan, else the last command is held.
+Each step has ``MIPConfig.time_limit`` s: the solver gets what is left
+after the linearisation and the model build, less ``reserve_s``, and stops
+at the relative gap ``rel_gap``.  Its start is the previous commands one
+sample on, played through model (1) (:func:`set_start`).  At the limit its
+incumbent is used if it has one, else the shifted previous plan, else the
+last command is held.
 The applied plan's predicted dryer point (x + S dz) is the start of the
 next execution's Newton iterations.
 """
@@ -459,6 +465,7 @@ class MIQPNMPC(NMPC):
         H_c = self.cfg.H_c
         ua = np.array([[q.stick.u_a[i, k].value for i in FLAPS] for k in range(H_c + 1)])
         plan = np.array([[q.u[i, k].value for i in FLAPS] for k in range(H_c)])
+        plan[0] = self._inside_band(q, plan[0], positions)
         u_s = np.array([q.u_s[i].value for i in FLAPS])
         self._plan = {"u_a": ua, "u_s": u_s, "u": plan}
         self._last_plan = plan
@@ -474,6 +481,21 @@ class MIQPNMPC(NMPC):
                          X_fs=X_fs, T_ins=T_ins, plan=plan, stats=stats, success=True,
                          fallback="none", source="solver", **extra,
                          predicted={i: float(ua[0, j]) for j, i in enumerate(FLAPS)})
+
+    def _inside_band(self, q, u0: np.ndarray, positions: dict) -> np.ndarray:
+        """u(0), with a move the solution says sticks kept eps inside the band.
+
+        Within the solvers' tolerances (integrality 1e-5 times M = 100 %) a
+        "stuck" move can end a hair beyond f_s, where the plant's flap slips:
+        3 of 720 predictions in a step test, all at |du| = 0.5 % exactly.
+        """
+        st = self.mip.stick
+        out = u0.copy()
+        for j, i in enumerate(FLAPS):
+            if q.stick.stuck[i, 0].binary_indicator_var.value > 0.5:
+                lim = st.f_s - st.eps
+                out[j] = min(max(out[j], positions[i] - lim), positions[i] + lim)
+        return out
 
     @property
     def form(self) -> str:

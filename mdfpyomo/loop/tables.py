@@ -81,7 +81,7 @@ MIP_VARIANTS = {
     "tanh-model": {"duration": 600.0},
     "mip-pattern": {"loop_method": "mip", "mip": {"solver": "pattern", "formulation": "minlp"}},
     "mip-scip": {"loop_method": "mip", "mip": {"solver": "scip", "formulation": "minlp"}},
-    "mip-mindtpy": {"loop_method": "mip", "duration": 300.0,
+    "mip-mindtpy": {"loop_method": "mip", "duration": 360.0,
                     "mip": {"solver": "mindtpy", "formulation": "minlp"}},
     "miqp-gurobi": {"loop_method": "mip", "mip": {"solver": "gurobi", "formulation": "miqp"}},
     "miqp-scip": {"loop_method": "mip", "mip": {"solver": "scip", "formulation": "miqp"}},

@@ -6,7 +6,7 @@ miqp-gurobi and miqp-scip on the linearised MIQP) go through the same
 dask runner as Tables I and II (:mod:`mdfpyomo.loop.tables`, variants in
 :data:`~mdfpyomo.loop.tables.MIP_VARIANTS`); this script only passes its
 arguments on.  A variant too slow for the whole 1800 s runs a stated
-shorter version (tanh-model 600 s, mip-mindtpy 300 s); the table's "ISE
+shorter version (tanh-model 600 s, mip-mindtpy 360 s); the table's "ISE
 over the first N s" compares every run over the shortest window.  Report:
 docs/mip.md.
 
