@@ -183,3 +183,19 @@ def test_tanh_model_approaches_model_1_for_a_sharp_tau():
             assert max(abs(g - p) for g, p in zip(got, _plant(cmds))) > 0.05
     with pytest.raises(ValueError, match="too sharp"):
         TanhModelConfig(tau=100.0)
+
+
+def test_a_stuck_first_move_is_kept_inside_the_band():
+    from mdfpyomo.stiction.mip import inside_band
+
+    cfg = StickSlipConfig()  # f_s 0.5, eps 1e-3
+    got = inside_band({"a_c": 30.5000009, "a_f": 19.4999991, "x": 41.2},
+                      {"a_c": 30.0, "a_f": 20.0, "x": 40.0},
+                      {"a_c": True, "a_f": True, "x": False}, cfg)
+    assert got == pytest.approx({"a_c": 30.499, "a_f": 19.501, "x": 41.2}, abs=1e-12)
+    # a stuck move well inside the band is left alone
+    assert inside_band({"a_c": 30.2}, {"a_c": 30.0}, {"a_c": True}, cfg) == {"a_c": 30.2}
+    # what the plant's actuator does with the kept command: it stays
+    act = Sticky(PP.actuators)
+    act.reset(30.0)
+    assert act(got["a_c"]) == 30.0 and act(30.5000009) != 30.0

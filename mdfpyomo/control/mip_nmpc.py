@@ -79,7 +79,8 @@ from mdfpyomo.model.dryer import DISTURBANCES, DryerConfig
 from mdfpyomo.parameters import Parameters
 from mdfpyomo.plant.actuators import Sticky
 from mdfpyomo.plant.parameters import ActuatorParameters
-from mdfpyomo.stiction.mip import StickSlipConfig, binaries, build_stick_slip, transform
+from mdfpyomo.stiction.mip import (StickSlipConfig, binaries, build_stick_slip, inside_band,
+                                   transform)
 
 log = logging.getLogger("mdfpyomo.control.mip")
 
@@ -264,6 +265,10 @@ class MIPNMPC(NMPC):
         if found:
             target = self._solution_target()
             self._have_solution = True
+            stuck = {i: (self._binaries[i, 0][0].value or 0.0) > 0.5 for i in FLAPS}
+            first = inside_band({i: target["plan"][0, j] for j, i in enumerate(FLAPS)},
+                                positions, stuck, self.mip.stick)
+            target["plan"][0] = [first[i] for i in FLAPS]  # also the plan kept for a fallback
             return MIPResult(u={i: float(target["plan"][0, j]) for j, i in enumerate(FLAPS)},
                              stats=stats, success=True, fallback="none", source=source, **extra,
                              predicted={i: float(m.stick.u_a[i, 0].value) for i in FLAPS},

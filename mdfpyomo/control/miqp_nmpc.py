@@ -83,7 +83,7 @@ from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, no_target
 from mdfpyomo.control.scip import Scip
 from mdfpyomo.model.dryer import DryerConfig
 from mdfpyomo.parameters import Parameters
-from mdfpyomo.stiction.mip import StickSlipConfig, build_stick_slip, transform
+from mdfpyomo.stiction.mip import StickSlipConfig, build_stick_slip, inside_band, transform
 
 log = logging.getLogger("mdfpyomo.control.miqp")
 
@@ -465,7 +465,10 @@ class MIQPNMPC(NMPC):
         H_c = self.cfg.H_c
         ua = np.array([[q.stick.u_a[i, k].value for i in FLAPS] for k in range(H_c + 1)])
         plan = np.array([[q.u[i, k].value for i in FLAPS] for k in range(H_c)])
-        plan[0] = self._inside_band(q, plan[0], positions)
+        stuck = {i: q.stick.stuck[i, 0].binary_indicator_var.value > 0.5 for i in FLAPS}
+        first = inside_band({i: plan[0, j] for j, i in enumerate(FLAPS)}, positions, stuck,
+                            self.mip.stick)
+        plan[0] = [first[i] for i in FLAPS]
         u_s = np.array([q.u_s[i].value for i in FLAPS])
         self._plan = {"u_a": ua, "u_s": u_s, "u": plan}
         self._last_plan = plan
@@ -481,21 +484,6 @@ class MIQPNMPC(NMPC):
                          X_fs=X_fs, T_ins=T_ins, plan=plan, stats=stats, success=True,
                          fallback="none", source="solver", **extra,
                          predicted={i: float(ua[0, j]) for j, i in enumerate(FLAPS)})
-
-    def _inside_band(self, q, u0: np.ndarray, positions: dict) -> np.ndarray:
-        """u(0), with a move the solution says sticks kept eps inside the band.
-
-        Within the solvers' tolerances (integrality 1e-5 times M = 100 %) a
-        "stuck" move can end a hair beyond f_s, where the plant's flap slips:
-        3 of 720 predictions in a step test, all at |du| = 0.5 % exactly.
-        """
-        st = self.mip.stick
-        out = u0.copy()
-        for j, i in enumerate(FLAPS):
-            if q.stick.stuck[i, 0].binary_indicator_var.value > 0.5:
-                lim = st.f_s - st.eps
-                out[j] = min(max(out[j], positions[i] - lim), positions[i] + lim)
-        return out
 
     @property
     def form(self) -> str:

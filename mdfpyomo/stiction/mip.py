@@ -171,3 +171,24 @@ def binaries(b) -> dict:
     """``{(i, k): (y_stuck, y_up, y_down)}``, the binary indicators after :func:`transform`."""
     return {(i, k): (b.stuck[i, k].binary_indicator_var, b.up[i, k].binary_indicator_var,
                      b.down[i, k].binary_indicator_var) for (i, k) in b.stuck}
+
+
+def inside_band(u0: dict, positions: dict, stuck: dict, cfg: StickSlipConfig) -> dict:
+    """The first commands, each move a solution says sticks kept eps inside the band.
+
+    Within a solver's tolerances (Ipopt's 1e-6 on the fixed binaries' rows,
+    a MIP solver's integrality 1e-5 times M = 100 %) a "stuck" move can end
+    a hair beyond f_s, where the plant's flap slips (docs/mip.md: 7 of 720
+    predictions of a MINLP step test, 3 of 720 of a MIQP one, all at
+    |du| = 0.5 % exactly).
+
+    Parameters
+    ----------
+    u0 : the solution's first command per flap, %.
+    positions : the measured positions u_a(-1), %.
+    stuck : per flap, whether the solution chose ``stuck`` for move 0.
+    cfg : f_s and eps.
+    """
+    lim = cfg.f_s - cfg.eps
+    return {i: (min(max(v, positions[i] - lim), positions[i] + lim) if stuck[i] else v)
+            for i, v in u0.items()}
