@@ -277,7 +277,7 @@ def solve_miqp(q, solver: str, time_limit: float, options: dict | None = None,
         raise ValueError(f"unknown MIQP solver {solver!r}; use {', '.join(MIQP_SOLVERS)}")
     opts = dict(options or {})
     if solver == "scip":
-        opts.setdefault("display/verblevel", 0)  # DESIGN.md section 6: the pipe can deadlock
+        opts.setdefault("display/verblevel", 0)  # docs/design.md section 3: the pipe can deadlock
     else:
         opts.setdefault("OutputFlag", 0)
         opts.setdefault("Threads", 1)
