@@ -169,6 +169,7 @@ def test_gurobi_and_scip_give_the_same_first_move_on_a_recorded_problem(rest):
         assert moves["gurobi"][i] == pytest.approx(moves["scip"][i], abs=1e-3)
 
 
+@pytest.mark.slow  # ~80 s: two short loops through the study runner
 def test_mip_study_caps_slow_variants_and_tables_the_mip_rows(tmp_path):
     import pandas as pd
 
