@@ -365,13 +365,13 @@ def _run_study(args) -> int:
     from mdfpyomo.parameters import DATA_DIR
 
     params = args.params or DATA_DIR / "parameters" / "fitted_pde.toml"
-    from mdfpyomo.loop.tables import TABLES
+    from mdfpyomo.loop.tables import check_methods
 
     methods = tuple(args.methods) if args.methods else None
-    for m in methods or ():
-        if m not in TABLES[args.table].methods:
-            raise UsageError(f"--methods: {args.table} has no method {m!r}; use "
-                             f"{', '.join(TABLES[args.table].methods)}")
+    try:
+        check_methods(args.table, methods)
+    except ValueError as exc:
+        raise UsageError(f"--methods: {exc}") from None
     s = run_table(args.table, args.out, params, comp, seeds=args.seeds, duration=args.duration,
                   workers=args.workers, scheduler=args.scheduler, methods=methods,
                   progress=lambda line: print(line, flush=True))

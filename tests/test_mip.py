@@ -199,3 +199,17 @@ def test_a_stuck_first_move_is_kept_inside_the_band():
     act = Sticky(PP.actuators)
     act.reset(30.0)
     assert act(got["a_c"]) == 30.0 and act(30.5000009) != 30.0
+
+
+def test_playing_model_1_gives_the_plants_positions_and_the_disjuncts():
+    from mdfpyomo.stiction.mip import play_stick_slip
+
+    played = play_stick_slip(30.0, COMMANDS, StickSlipConfig(f_s=PP.actuators.f_s))
+    assert [p for p, _ in played] == _plant()
+    states = [s for _, s in played]
+    # 30.3 sticks (0.3 from 30); 30.6 slips up (0.6); 29.8 and 29.0 down; 35.0 up;
+    # 34.6 sticks; 5.0 down and 100.0 up at the ends of the travel
+    assert states[:7] == ["stuck", "stuck", "up", "down", "down", "up", "stuck"]
+    assert states[-1] == "up" and states[-2] == "down"
+    prev = [30.0] + [p for p, _ in played[:-1]]
+    assert all((s == "stuck") == (p == q) for (p, s), q in zip(played, prev))

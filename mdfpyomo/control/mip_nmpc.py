@@ -77,10 +77,8 @@ from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, NMPCResult, no_target
 from mdfpyomo.control.scip import Scip
 from mdfpyomo.model.dryer import DISTURBANCES, DryerConfig
 from mdfpyomo.parameters import Parameters
-from mdfpyomo.plant.actuators import Sticky
-from mdfpyomo.plant.parameters import ActuatorParameters
-from mdfpyomo.stiction.mip import (StickSlipConfig, binaries, build_stick_slip, inside_band,
-                                   transform)
+from mdfpyomo.stiction.mip import (DISJUNCTS, StickSlipConfig, binaries, build_stick_slip,
+                                   inside_band, play_stick_slip, stuck_first, transform)
 
 log = logging.getLogger("mdfpyomo.control.mip")
 
@@ -256,8 +254,7 @@ class MIPNMPC(NMPC):
                 v.set_value(float(val), skip_validation=True)
             incumbent, found, source = pattern[0], True, "pattern-nlp"
         wall = time.perf_counter() - t_start
-        gap = (abs(incumbent - bound) / max(abs(incumbent), 1e-10)
-               if found and math.isfinite(bound) else math.nan)
+        gap = relative_gap(incumbent, bound) if found else math.nan
         stats = SolveStats(success=found, status=0 if found else -1, message=status,
                            iterations=0, wall_s=wall, ipopt_s=solver_s,
                            objective=incumbent if found else math.nan)
@@ -265,9 +262,8 @@ class MIPNMPC(NMPC):
         if found:
             target = self._solution_target()
             self._have_solution = True
-            stuck = {i: (self._binaries[i, 0][0].value or 0.0) > 0.5 for i in FLAPS}
             first = inside_band({i: target["plan"][0, j] for j, i in enumerate(FLAPS)},
-                                positions, stuck, self.mip.stick)
+                                positions, stuck_first(m.stick), self.mip.stick)
             target["plan"][0] = [first[i] for i in FLAPS]  # also the plan kept for a fallback
             return MIPResult(u={i: float(target["plan"][0, j]) for j, i in enumerate(FLAPS)},
                              stats=stats, success=True, fallback="none", source=source, **extra,
@@ -321,17 +317,15 @@ class MIPNMPC(NMPC):
         m, H_c, st = self.m, self.cfg.H_c, self.mip.stick
         choice = {}
         for i in FLAPS:
-            act = Sticky(ActuatorParameters(f_s=st.f_s, S=0.0, J=0.0, a_min=st.lo, a_max=st.hi))
-            pos = act.reset(getattr(m.dryer, i)[m.time.first()].value)
-            for k in range(H_c + 1):
-                cmd = m.stick.u_a[i, k].value
-                if k < H_c:  # a command within the NMPC's flap limits
-                    cmd = min(max(cmd, self.cfg.u_min), self.cfg.u_max)
+            # moves 0..H_c-1 are commands within the NMPC's flap limits
+            cmds = [m.stick.u_a[i, k].value for k in range(H_c + 1)]
+            cmds[:H_c] = [min(max(c, self.cfg.u_min), self.cfg.u_max) for c in cmds[:H_c]]
+            played = play_stick_slip(getattr(m.dryer, i)[m.time.first()].value, cmds, st)
+            for k, (cmd, (pos, state)) in enumerate(zip(cmds, played)):
+                if k < H_c:
                     m.u[i, k].set_value(cmd)
-                new = act(cmd)
-                choice[i, k] = [1, 0, 0] if new == pos else ([0, 1, 0] if new > pos else [0, 0, 1])
-                m.stick.u_a[i, k].set_value(new)
-                pos = new
+                m.stick.u_a[i, k].set_value(pos)
+                choice[i, k] = [int(name == state) for name in DISJUNCTS]
         return choice
 
     def _solve_mip(self, time_limit: float, start: bool):
@@ -397,6 +391,13 @@ def modelled_position(m, H_c: int, i: str, k: int, build, cfg):
               command=lambda i, k: m.u[i, k] if k < H_c else getattr(m.ss, i)[0],
               start=lambda i: getattr(m.dryer, i)[t0], cfg=cfg)
     return m.stick.u_a[i, min(k, H_c)]
+
+
+def relative_gap(incumbent: float, bound: float) -> float:
+    """|incumbent - bound| / |incumbent| (NaN without a finite bound)."""
+    if not math.isfinite(bound):
+        return math.nan
+    return abs(incumbent - bound) / max(abs(incumbent), 1e-10)
 
 
 def mip_summary(ts, mip: MIPConfig) -> dict:

@@ -78,12 +78,13 @@ from pyomo.environ import units as u
 from scipy.sparse.linalg import splu
 
 from mdfpyomo.control.kept_nlp import SolveStats
-from mdfpyomo.control.mip_nmpc import MIPConfig, MIPResult
+from mdfpyomo.control.mip_nmpc import MIPConfig, MIPResult, relative_gap
 from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, no_target
 from mdfpyomo.control.scip import Scip
 from mdfpyomo.model.dryer import DryerConfig
 from mdfpyomo.parameters import Parameters
-from mdfpyomo.stiction.mip import StickSlipConfig, build_stick_slip, inside_band, transform
+from mdfpyomo.stiction.mip import (DISJUNCTS, StickSlipConfig, build_stick_slip, inside_band,
+                                   play_stick_slip, stuck_first, transform)
 
 log = logging.getLogger("mdfpyomo.control.miqp")
 
@@ -147,7 +148,7 @@ class CondensedMIQP:
                       for k, v in doc.items()})
 
 
-def z_index(H_c: int, j: int, k: int) -> int:
+def z_index(j: int, k: int) -> int:
     """Position in z of flap ``j`` at move ``k`` (k = H_c: the tail, H_c + 1: u_s)."""
     return 2 * k + j
 
@@ -175,10 +176,10 @@ def build_miqp(p: CondensedMIQP, stick: StickSlipConfig = StickSlipConfig(),
     q.flaps = pyo.Set(initialize=FLAPS, ordered=True)
     q.moves = pyo.RangeSet(0, H_c - 1)
     q.u = pyo.Var(q.flaps, q.moves, bounds=(c["u_min"], c["u_max"]), units=u.percent,
-                  initialize=lambda q, i, k: p.z0[z_index(H_c, FLAPS.index(i), k)],
+                  initialize=lambda q, i, k: p.z0[z_index(FLAPS.index(i), k)],
                   doc="commands u(k), %")
     q.u_s = pyo.Var(q.flaps, bounds=(c["u_min"], c["u_max"]), units=u.percent,
-                    initialize=lambda q, i: p.z0[z_index(H_c, FLAPS.index(i), H_c + 1)],
+                    initialize=lambda q, i: p.z0[z_index(FLAPS.index(i), H_c + 1)],
                     doc="steady-state input, %")
     q.pos0 = pyo.Var(q.flaps, units=u.percent, doc="measured positions u_a(-1), %")
     for i in FLAPS:
@@ -189,7 +190,7 @@ def build_miqp(p: CondensedMIQP, stick: StickSlipConfig = StickSlipConfig(),
                      start=lambda i: q.pos0[i], cfg=stick)
     for i in FLAPS:
         for k in range(H_c + 1):
-            q.stick.u_a[i, k].set_value(p.z0[z_index(H_c, FLAPS.index(i), k)])
+            q.stick.u_a[i, k].set_value(p.z0[z_index(FLAPS.index(i), k)])
     transform(q, q.stick, stick)
     z = [q.stick.u_a[i, k] for k in range(H_c + 1) for i in FLAPS] + [q.u_s[i] for i in FLAPS]
 
@@ -304,23 +305,15 @@ def set_start(q, commands: np.ndarray, u_s: np.ndarray, stick: StickSlipConfig) 
 
     The other continuous variables are left without a value (SCIP completes them).
     """
-    from mdfpyomo.plant.actuators import Sticky
-    from mdfpyomo.plant.parameters import ActuatorParameters
-
     H_c = len(commands)
     for j, i in enumerate(FLAPS):
-        act = Sticky(ActuatorParameters(f_s=stick.f_s, S=0.0, J=0.0, a_min=stick.lo,
-                                        a_max=stick.hi))
-        pos = act.reset(q.pos0[i].value)
-        for k in range(H_c + 1):
-            cmd = float(commands[k, j]) if k < H_c else float(u_s[j])
+        cmds = [float(c) for c in commands[:, j]] + [float(u_s[j])]
+        for k, (cmd, (pos, state)) in enumerate(zip(cmds, play_stick_slip(q.pos0[i].value,
+                                                                          cmds, stick))):
             (q.u[i, k] if k < H_c else q.u_s[i]).set_value(cmd, skip_validation=True)
-            new = act(cmd)
-            q.stick.u_a[i, k].set_value(new)
-            state = "stuck" if new == pos else ("up" if new > pos else "down")
-            for name in ("stuck", "up", "down"):
+            q.stick.u_a[i, k].set_value(pos)
+            for name in DISJUNCTS:
                 getattr(q.stick, name)[i, k].binary_indicator_var.set_value(int(name == state))
-            pos = new
     for comp in (q.mode, getattr(q, "sq", None), getattr(q, "sq_du", None), q.s_pos, q.s_neg,
                  q.s_lo, q.s_hi):
         for v in (comp.values() if comp is not None else ()):
@@ -417,8 +410,7 @@ class MIQPNMPC(NMPC):
               disturbances: dict, estimates: dict, X_fR: float) -> MIPResult:
         """One execution; the arguments are those of :meth:`NMPC.solve`."""
         t_start = time.perf_counter()
-        first = not self._initialised
-        if first:
+        if not self._initialised:
             self.initialise(positions, disturbances, estimates)
             x = self.kept.read_primals()
         else:
@@ -453,8 +445,7 @@ class MIQPNMPC(NMPC):
             status, incumbent, bound, found = f"error: {type(exc).__name__}", math.nan, -math.inf, False
         solver_s = time.perf_counter() - t_solver
         wall = time.perf_counter() - t_start
-        gap = (abs(incumbent - bound) / max(abs(incumbent), 1e-10)
-               if found and math.isfinite(bound) else math.nan)
+        gap = relative_gap(incumbent, bound) if found else math.nan
         stats = SolveStats(success=found, status=0 if found else -1, message=status,
                            iterations=newton, wall_s=wall, ipopt_s=solver_s,
                            objective=incumbent if found else math.nan)
@@ -465,9 +456,8 @@ class MIQPNMPC(NMPC):
         H_c = self.cfg.H_c
         ua = np.array([[q.stick.u_a[i, k].value for i in FLAPS] for k in range(H_c + 1)])
         plan = np.array([[q.u[i, k].value for i in FLAPS] for k in range(H_c)])
-        stuck = {i: q.stick.stuck[i, 0].binary_indicator_var.value > 0.5 for i in FLAPS}
-        first = inside_band({i: plan[0, j] for j, i in enumerate(FLAPS)}, positions, stuck,
-                            self.mip.stick)
+        first = inside_band({i: plan[0, j] for j, i in enumerate(FLAPS)}, positions,
+                            stuck_first(q.stick), self.mip.stick)
         plan[0] = [first[i] for i in FLAPS]
         u_s = np.array([q.u_s[i].value for i in FLAPS])
         self._plan = {"u_a": ua, "u_s": u_s, "u": plan}
@@ -509,9 +499,9 @@ class MIQPNMPC(NMPC):
             pos = np.array([positions[i] for i in FLAPS])
             return np.tile(pos, H_c + 2)
         ua, u_s = self._plan["u_a"], self._plan["u_s"]
-        moves = np.vstack([ua[1:H_c + 1], ua[H_c:H_c + 1]])[:H_c]
-        # the tail and the steady state are one Var in the NLP: both at u_s
-        return np.concatenate([moves.ravel(), u_s, u_s])
+        # u_a(1..H_c) for the moves; the tail and the steady state are one
+        # Var in the NLP: both at u_s
+        return np.concatenate([ua[1:H_c + 1].ravel(), u_s, u_s])
 
     def _linearise(self, x: np.ndarray):
         """Newton on the dryer's equalities at the inputs in ``x``; (x, S, iterations)."""

@@ -159,6 +159,14 @@ def run_specs(table: str, seeds: int, duration: float | None, params: str | Path
     return specs
 
 
+def check_methods(table: str, methods) -> None:
+    """Raise ValueError naming the first of ``methods`` that ``table`` does not have."""
+    unknown = [m for m in (methods or ()) if m not in TABLES[table].methods]
+    if unknown:
+        raise ValueError(f"{table} has no method {unknown[0]!r}; use "
+                         f"{', '.join(TABLES[table].methods)}")
+
+
 def run_folder(out: Path, spec: dict, n_seeds: int) -> Path:
     """``OUT/METHOD`` for one seed, ``OUT/METHOD/seedN`` for several."""
     return out / spec["method"] if n_seeds == 1 else out / spec["method"] / f"seed{spec['seed']}"
@@ -184,10 +192,7 @@ def run_table(table: str, out: str | Path, params: str | Path, compensation,
     progress : called with one line per finished run.
     """
     out = Path(out)
-    unknown = [m for m in (methods or ()) if m not in TABLES[table].methods]
-    if unknown:
-        raise ValueError(f"{table} has no method {unknown[0]!r}; use "
-                         f"{', '.join(TABLES[table].methods)}")
+    check_methods(table, methods)
     specs = run_specs(table, seeds, duration, params, compensation, methods)
     n_seeds = len({s["seed"] for s in specs})
     results, todo = {}, []

@@ -47,6 +47,9 @@ import pyomo.environ as pyo
 from pyomo.environ import units as u
 from pyomo.gdp import Disjunct, Disjunction
 
+from mdfpyomo.plant.actuators import Sticky
+from mdfpyomo.plant.parameters import ActuatorParameters
+
 #: Transformations accepted by :func:`transform`.
 TRANSFORMATIONS = ("bigm", "hull")
 
@@ -192,3 +195,29 @@ def inside_band(u0: dict, positions: dict, stuck: dict, cfg: StickSlipConfig) ->
     lim = cfg.f_s - cfg.eps
     return {i: (min(max(v, positions[i] - lim), positions[i] + lim) if stuck[i] else v)
             for i, v in u0.items()}
+
+
+#: The disjuncts of a move, in the order of :func:`binaries`.
+DISJUNCTS = ("stuck", "up", "down")
+
+
+def play_stick_slip(start: float, commands, cfg: StickSlipConfig) -> list[tuple[float, str]]:
+    """Model (1) played forward from position ``start`` (%) over ``commands`` (%).
+
+    Returns, per command, the position it leaves (%) and which disjunct of
+    :func:`build_stick_slip` holds (``stuck``, ``up`` or ``down``): the
+    plant's :class:`~mdfpyomo.plant.actuators.Sticky` with the band f_s.
+    """
+    act = Sticky(ActuatorParameters(f_s=cfg.f_s, S=0.0, J=0.0, a_min=cfg.lo, a_max=cfg.hi))
+    pos = act.reset(start)
+    out = []
+    for cmd in commands:
+        new = act(cmd)
+        out.append((new, "stuck" if new == pos else ("up" if new > pos else "down")))
+        pos = new
+    return out
+
+
+def stuck_first(b) -> dict:
+    """Per flap, whether the solution loaded into block ``b`` holds move 0 stuck."""
+    return {i: (b.stuck[i, 0].binary_indicator_var.value or 0.0) > 0.5 for i in b.flaps}

@@ -24,6 +24,7 @@ from pathlib import Path
 import pandas as pd
 
 from mdfpyomo.atomic import replacing
+from mdfpyomo.control.mip_nmpc import relative_gap
 from mdfpyomo.control.miqp_nmpc import (COST_FORMS, CondensedMIQP, build_miqp, first_move,
                                         solve_miqp)
 from mdfpyomo.control.nmpc import FLAPS
@@ -38,7 +39,7 @@ def solve_recorded(path: Path, solver: str, form: str, time_limit: float) -> dic
     t = time.perf_counter()
     status, incumbent, bound, found = solve_miqp(q, solver, time_limit)
     wall = time.perf_counter() - t
-    gap = abs(incumbent - bound) / max(abs(incumbent), 1e-10) if found else math.nan
+    gap = relative_gap(incumbent, bound) if found else math.nan
     row = {"problem": path.stem, "form": form, "solver": solver, "status": status,
            "objective": incumbent, "bound": bound, "gap": gap, "wall_s": wall}
     if found:
