@@ -261,7 +261,7 @@ def _add_compensation_options(p) -> None:
                         "data/parameters/compensation.toml)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a compensation setting (repeatable): K, tau, reset_tol, mu, "
-                        "tau1, tau2, eps")
+                        "tau1, tau2, eps, origin (position|command)")
 
 
 def _compensation(args):

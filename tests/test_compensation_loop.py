@@ -7,12 +7,15 @@ import sys
 import numpy as np
 import pandas as pd
 import pytest
+from pyomo.environ import value as pyo_value
 
 from mdfpyomo.cli import LOOP_METHODS, main
+from mdfpyomo.control.nmpc import NMPC, NMPCConfig
 from mdfpyomo.loop.runner import METHODS, LoopConfig, run_loop
 from mdfpyomo.loop.tables import run_table
 from mdfpyomo.parameters import load_parameters, nominal_path
-from mdfpyomo.stiction.settings import load_compensation
+from mdfpyomo.stiction.deadband import DeadbandConfig, deadband_L
+from mdfpyomo.stiction.settings import CompensationConfig, load_compensation
 from mdfpyomo.stiction.windup import WindupConfig, chi_value, windup_update
 
 P = load_parameters()
@@ -53,6 +56,27 @@ def test_db_penalty_loop_runs_without_a_compensator():
     assert ts["nmpc_ok"].all()
 
 
+def test_db_penalty_first_move_is_measured_from_the_flap_position():
+    """du(0) of (23) = u(0) - a(t0) (footnote to (1)); later moves u(k) - u(k-1)."""
+    cfg = NMPCConfig(compensation=CompensationConfig(method="db-penalty"))
+    m = NMPC(P, cfg).m
+    t0 = m.time.first()
+    # the flap stuck at 20 after a command of 20.4; the NMPC now plans 20.6, 20.7
+    m.dryer.a_c[t0].set_value(20.0)
+    m.u_prev["a_c"].set_value(20.4)
+    m.u["a_c", 0].set_value(20.6)
+    m.u["a_c", 1].set_value(20.7)
+    db = DeadbandConfig()
+    L0, L1 = (pyo_value(m.comp.L["a_c", k]) for k in (0, 1))
+    # 0.6 from the flap: it follows, nearly no penalty (0.2 from the command would pay 2 mu)
+    assert L0 == pytest.approx(deadband_L(0.6, F_S, db), rel=1e-9)
+    assert L0 < 0.02 * db.mu and deadband_L(0.2, F_S, db) == pytest.approx(2 * db.mu, rel=1e-6)
+    assert L1 == pytest.approx(deadband_L(0.1, F_S, db), rel=1e-9)
+    assert L1 == pytest.approx(2 * db.mu, rel=1e-3)
+    with pytest.raises(ValueError, match="origin 'flap'"):
+        DeadbandConfig(origin="flap")
+
+
 def test_cli_ext_windup_loop_sends_18_with_the_set_gain(tmp_path):
     """(18) row by row: u_c(k) = u(k) + K (u_c(k-1) - u_a(k-1)), the memory 0 after a move."""
     out = tmp_path / "run"
@@ -75,6 +99,7 @@ def test_cli_ext_windup_loop_sends_18_with_the_set_gain(tmp_path):
     (["--set", "tau1=x"], "tau1 = 'x' is not a number"),
     (["--set", "Kp=1"], "unknown compensation setting 'Kp'"),
     (["--set", "K"], "expected NAME=VALUE"),
+    (["--set", "origin=flap"], "origin = 'flap'; use position or command"),
 ])
 def test_cli_bad_compensation_setting_is_one_line(tmp_path, capsys, args, words):
     for command in (["loop", "--method", "mpc-windup"], ["study", "table1"]):

@@ -155,8 +155,9 @@ def test_external_windup_on_a_stuck_flap_resets_when_it_moves():
 def test_settings_from_toml_and_set(tmp_path):
     c = load_compensation()
     assert (c.windup.K, c.deadband.mu, c.deadband.tau1, c.deadband.tau2) == (0.8, 0.02, 2000, 100)
-    c = load_compensation(overrides={"K": "0.5", "eps": "0.01"})
-    assert c.windup.K == 0.5 and c.deadband.eps == 0.01
+    assert c.deadband.origin == "position"
+    c = load_compensation(overrides={"K": "0.5", "eps": "0.01", "origin": "command"})
+    assert c.windup.K == 0.5 and c.deadband.eps == 0.01 and c.deadband.origin == "command"
     with pytest.raises(ParameterError, match=r"--set Kx=1: unknown compensation setting 'Kx'"):
         load_compensation(overrides={"Kx": "1"})
     with pytest.raises(ParameterError, match=r"K = 1.5 is outside \(0, 1\]"):

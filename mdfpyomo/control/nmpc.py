@@ -275,8 +275,17 @@ class NMPC:
         """Additional cost terms of a compensation method: J_p (22) for db-penalty."""
         if self._method != "db-penalty":
             return 0.0
-        return build_deadband_penalty(m.comp, m.flaps, m.moves, m.du, self.cfg.w_u,
-                                      self.cfg.f_s, self.cfg.compensation.deadband)
+        db = self.cfg.compensation.deadband
+        du = m.du
+        if db.origin == "position":
+            t0 = m.time.first()
+            m.comp.du_flap = pyo.Expression(
+                m.flaps, m.moves,
+                rule=lambda b, i, k: (m.u[i, 0] - getattr(m.dryer, i)[t0]) if k == 0 else m.du[i, k],
+                doc="the move the flap sees, u(k) - u_c(k-1) (footnote to (1)), %")
+            du = m.comp.du_flap
+        return build_deadband_penalty(m.comp, m.flaps, m.moves, du, self.cfg.w_u,
+                                      self.cfg.f_s, db)
 
     def _parameter_vars(self):
         """Every Var whose value the loop sets before a solve."""

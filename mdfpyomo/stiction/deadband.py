@@ -7,8 +7,15 @@
 L is a plateau of height 2 mu over eps < du^2 < f_s^2 (moves the flap
 would not follow), close to 0 at du = 0 (within mu (1 - tanh(eps tau1)))
 and falling to 0 beyond f_s (Fig. 4).  du in %, eps and f_s^2 in %^2,
-tau1 and tau2 in 1/%^2.  du(k) is the NMPC's input rate of (17) (u(-1) the
-last command), as in the paper.
+tau1 and tau2 in 1/%^2.
+
+Which du: the paper's footnote to (1) defines du = u(t) - u_c(t-1), the
+move from the actuator's last *position*, and that is the move model (1)
+ignores when it is inside the band.  With ``origin = "position"`` (the
+default) the first move's du(0) = u(0) - a(t0) is measured from the flap's
+position and du(k) = u(k) - u(k-1) for k >= 1 (in the prediction the flap
+follows u); with ``origin = "command"`` du is (17)'s input rate, du(0) =
+u(0) - u(-1) from the last command.
 """
 
 from __future__ import annotations
@@ -20,6 +27,9 @@ import pyomo.environ as pyo
 from pyomo.environ import units as un
 
 from mdfpyomo.stiction.smoothing import tanh_above, tanh_below
+
+#: Where du(0) of (23) is measured from (DeadbandConfig.origin).
+ORIGINS = ("position", "command")
 
 
 @dataclass(frozen=True)
@@ -33,12 +43,20 @@ class DeadbandConfig:
     tau2 : slope of the outer edge, 1/%^2 (the paper's 100).
     eps : inner edge, %^2 (the paper leaves it open; 0.0025 = a move of
         0.05 %, with eps tau1 = 5 so that L(0) = mu (1 - tanh 5) ~ 1e-4 mu).
+    origin : where the first move du(0) is measured from: ``"position"``
+        (the flap's, as model (1) does) or ``"command"`` (the last u).
     """
 
     mu: float = 0.02
     tau1: float = 2000.0
     tau2: float = 100.0
     eps: float = 0.0025
+    origin: str = "position"
+
+    def __post_init__(self):
+        if self.origin not in ORIGINS:
+            raise ValueError(f"deadband origin {self.origin!r}: use {' or '.join(ORIGINS)}")
+
 
 
 def deadband_L(du, f_s: float, cfg: DeadbandConfig):
@@ -56,7 +74,9 @@ def build_deadband_penalty(b, flaps, moves, du, w_u: float, f_s: float,
     Parameters
     ----------
     b : block to fill; flaps, moves : index Sets.
-    du : the input rates du[i, k], %.
+    du : the moves du[i, k] the penalty is on, %: (17)'s input rate, or
+        with du[i, 0] from the flap's position (``cfg.origin``; the caller
+        forms it).
     w_u : weight of du^2 in (17), 1/%^2.
     f_s : stiction band, %.
     cfg : mu, tau1, tau2, eps.

@@ -2,8 +2,8 @@
 
 The file (default ``data/parameters/compensation.toml``) has one table
 ``[compensation]`` with flat names: ``K``, ``tau``, ``reset_tol`` of the
-windup (18)-(21), ``mu``, ``tau1``, ``tau2``, ``eps`` of the deadband
-penalty (22)-(24).  A bad name or value is one line naming it
+windup (18)-(21), ``mu``, ``tau1``, ``tau2``, ``eps``, ``origin`` of the
+deadband penalty (22)-(24).  A bad name or value is one line naming it
 (:class:`mdfpyomo.parameters.ParameterError`).
 """
 
@@ -15,14 +15,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from mdfpyomo.parameters import DATA_DIR, ParameterError, read_toml
-from mdfpyomo.stiction.deadband import DeadbandConfig
+from mdfpyomo.stiction.deadband import ORIGINS, DeadbandConfig
 from mdfpyomo.stiction.windup import WindupConfig
 
 #: Compensation inside the NMPC: none, MPC-aware windup (19)-(21), deadband penalty (22)-(24).
 NMPC_METHODS = ("none", "mpc-windup", "db-penalty")
 COMPENSATION_TOML = DATA_DIR / "parameters" / "compensation.toml"
 
-#: name -> (group, admissible range as (lo, hi, lo_open)).
+#: name -> (group, admissible range as (lo, hi, lo_open), or the admissible words).
 _RANGES = {
     "K": ("windup", (0.0, 1.0, True)),
     "tau": ("windup", (0.0, math.inf, True)),
@@ -31,6 +31,7 @@ _RANGES = {
     "tau1": ("deadband", (0.0, math.inf, True)),
     "tau2": ("deadband", (0.0, math.inf, True)),
     "eps": ("deadband", (0.0, math.inf, True)),
+    "origin": ("deadband", ORIGINS),
 }
 SETTING_NAMES = tuple(_RANGES)
 
@@ -44,7 +45,7 @@ class CompensationConfig:
     method : ``none``, ``mpc-windup`` or ``db-penalty`` (the external windup
         (18) is the loop's, not the NMPC's).
     windup : K and tau of (18)-(21).
-    deadband : mu, tau1, tau2, eps of (23).
+    deadband : mu, tau1, tau2, eps of (23) and the origin of its du(0).
     """
 
     method: str = "none"
@@ -57,11 +58,16 @@ class CompensationConfig:
                              f"use {', '.join(NMPC_METHODS)}")
 
 
-def check_setting(name: str, value, where: str) -> float:
-    """A setting's value as float, or a one-line ParameterError naming ``where``."""
+def check_setting(name: str, value, where: str) -> float | str:
+    """A setting's value as float (or word), or a one-line ParameterError naming ``where``."""
     if name not in _RANGES:
         raise ParameterError(f"{where}: unknown compensation setting {name!r}; "
                              f"known: {', '.join(SETTING_NAMES)}")
+    if isinstance(_RANGES[name][1][0], str):
+        words = _RANGES[name][1]
+        if value not in words:
+            raise ParameterError(f"{where}: {name} = {value!r}; use {' or '.join(words)}")
+        return value
     try:
         v = float(value)
     except (TypeError, ValueError):
