@@ -108,19 +108,25 @@ def _add_simulate(sub) -> None:
     p.set_defaults(func=_run_simulate)
 
 
+def _name_value(text: str) -> tuple[str, str]:
+    """One ``--set NAME=VALUE`` text -> (NAME, VALUE), stripped; a one-line error otherwise."""
+    name, sep, value = text.partition("=")
+    if not sep or not name.strip():
+        raise ParameterError(f"--set {text!r}: expected NAME=VALUE")
+    return name.strip(), value.strip()
+
+
 def _split_overrides(assignments: list[str]) -> tuple[dict, dict]:
     """``--set`` texts -> (operating-point and model overrides, other NAME -> text)."""
     from mdfpyomo.parameters import parameter_names, parse_assignment
 
     known, other = {}, {}
     for text in assignments:
-        name, sep, value = text.partition("=")
-        if not sep:
-            raise ParameterError(f"--set {text!r}: expected NAME=VALUE")
-        if name.strip() in parameter_names():
+        name, value = _name_value(text)
+        if name in parameter_names():
             known.update([parse_assignment(text)])
         else:
-            other[name.strip()] = value.strip()
+            other[name] = value
     return known, other
 
 
@@ -268,13 +274,7 @@ def _compensation(args):
     """``--compensation`` and ``--set`` -> CompensationConfig (its method is the loop's)."""
     from mdfpyomo.stiction.settings import load_compensation
 
-    overrides = {}
-    for text in args.set:
-        name, sep, value = text.partition("=")
-        if not sep or not name.strip():
-            raise ParameterError(f"--set {text!r}: expected NAME=VALUE")
-        overrides[name.strip()] = value.strip()
-    return load_compensation(args.compensation, overrides)
+    return load_compensation(args.compensation, dict(_name_value(t) for t in args.set))
 
 
 def _mip_config(args):
