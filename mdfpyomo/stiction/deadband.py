@@ -58,7 +58,6 @@ class DeadbandConfig:
             raise ValueError(f"deadband origin {self.origin!r}: use {' or '.join(ORIGINS)}")
 
 
-
 def deadband_L(du, f_s: float, cfg: DeadbandConfig):
     """L of (23) for a move ``du`` (%): float, array or Pyomo expression."""
     du2 = du ** 2 if isinstance(du, np.ndarray) else du * du
