@@ -40,7 +40,9 @@ Problem (17), with sample points t_j = t0 + 5 j, moves k = 0..H_c-1::
   (:func:`mdfpyomo.model.elimination.substitute`): the same problem with
   240 variables and equations fewer; those Vars keep stale values.
 - Measured disturbances and the estimates (X0, gamma1, K_f, K_T) are held
-  at their current values over the horizon and in the steady state.
+  at their current values over the horizon and in the steady state: the
+  disturbance Vars at t0 are substituted for those at t > t0 (which keep
+  stale values).
 
 Speed (docs/speed.md): the model is compiled once into a :class:`KeptNLP`;
 every number that changes is a Var held by equal bounds.  The start point of each solve
@@ -259,6 +261,11 @@ class NMPC:
         # Pyomo Vars a_c[t], a_f[t], t > t0, keep stale values)
         substitute(m, [(getattr(d, i)[t], m.applied_eqn[i, t].expr.args[1], m.applied_eqn[i, t])
                        for i in FLAPS for t in later])
+        # the disturbances are held over the horizon: one Var each (the one at
+        # t0) instead of one per point, so ~600 held numbers leave the NLP and
+        # the AMPL evaluator's Hessian halves (docs/speed.md)
+        substitute(m, [(getattr(d, n)[t], getattr(d, n)[t0], None)
+                       for n in DISTURBANCES for t in later])
         return m
 
     @property
@@ -294,8 +301,7 @@ class NMPC:
         out = [d.T_t[t0], d.X_f[t0], d.a_c[t0], d.a_f[t0], m.u_prev["a_c"], m.u_prev["a_f"],
                m.X_fR, d.K_f, d.K_T, d.gamma1]
         out += [d.X_hist[t] for t in m.time if t < t0 + d.t_d - 1e-6]
-        for name in DISTURBANCES:
-            out += [getattr(d, name)[t] for t in m.time]
+        out += [getattr(d, name)[t0] for name in DISTURBANCES]
         if self._method == "mpc-windup":
             out += [getattr(m.comp, n)[i] for n in ("u0", "chi0", "eta") for i in FLAPS]
         return out
@@ -320,7 +326,7 @@ class NMPC:
         self._hist_times = [t for t in m.time if t < t0 + d.t_d - 1e-6]
         self._idx["X_hist"] = kept.primal_indices([d.X_hist[t] for t in self._hist_times])
         for name in DISTURBANCES:
-            self._idx[name] = kept.primal_indices([getattr(d, name)[t] for t in m.time])
+            self._idx[name] = kept.primal_indices([getattr(d, name)[t0]])[0]
         if self._method == "mpc-windup":
             self._idx["u0"] = kept.primal_indices([m.comp.u0[i] for i in FLAPS])
             self._idx["chi0"] = kept.primal_indices([m.comp.chi0[i] for i in FLAPS])
