@@ -238,10 +238,9 @@ class MIPNMPC(NMPC):
             getattr(d, name).fix(estimates[name])
         for t, x in zip(self._hist_times, X_history):
             d.X_hist[t].fix(float(x))
+        # held over the horizon: the NMPC's model has one Var each, at t0
         for name in DISTURBANCES:
-            value = estimates["X0"] if name == "X0" else disturbances[name]
-            for t in m.time:
-                getattr(d, name)[t].fix(value)
+            getattr(d, name)[t0].fix(estimates["X0"] if name == "X0" else disturbances[name])
         pattern = self._pattern_nlp() if self.mip.pattern_nlp else None
         pattern_s = time.perf_counter() - t_start
         left = max(self.mip.min_solver_s, self.mip.time_limit - pattern_s)
