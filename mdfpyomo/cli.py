@@ -85,7 +85,8 @@ def _add_simulate(sub) -> None:
                      help="generated flap excitation (default: steps)")
     p.add_argument("--duration", type=number, default=3600.0, metavar="SECONDS",
                    help="length of a generated excitation, s (default 3600)")
-    add_seed(p, "the excitation, the fine moves, the noise and the PDE plant's scenario")
+    add_seed(p, "the excitation, the fine moves, the noise and the PDE plant's scenario (the "
+                "noise test's processes; the step test's step times for N >= 1)")
     p.add_argument("--disturbance-steps", action="store_true",
                    help="also step q_f, T_hot and X0 at random in a generated excitation")
     p.add_argument("--fine-moves", type=number, default=0.0, metavar="PERCENT",
@@ -198,7 +199,8 @@ def _add_loop(sub) -> None:
                    help="disturbance scenario of the plant (default: steps)")
     p.add_argument("--duration", type=number, default=None, metavar="S",
                    help="simulated time, s (default: the scenario's 1800 s)")
-    add_seed(p, "the noise scenario and the sensor noise")
+    add_seed(p, "the noise scenario and the sensor noise; of the step test, N >= 1 moves "
+                "its step times (0: the paper's test)")
     p.add_argument("--params", metavar="FIT.toml", type=input_file("parameter file"),
                    help="controller model parameters")
     add_out(p, "DIR", "run folder", folder=True, files=LOOP_FILES)
@@ -334,8 +336,10 @@ def _add_study(sub) -> None:
                         "each solver (docs/mip.md)")
     p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
                    help="run only these of the table's methods (default all)")
-    p.add_argument("--seeds", type=int, default=5, metavar="N",
-                   help="noise seeds of table2, 0..N-1 (default 5; table1 has no noise)")
+    p.add_argument("--seeds", type=int, default=None, metavar="N",
+                   help="seeds 0..N-1: of table2 the noise (default 5); of table1 and mip "
+                        "the step times, seed 0 the paper's test and N >= 1 moved step "
+                        "times (default 1: the paper's test alone)")
     p.add_argument("--duration", type=number, default=None, metavar="S",
                    help="simulated time per run, s (default: the scenario's 1800 s)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
@@ -356,7 +360,7 @@ def _add_study(sub) -> None:
 def _run_study(args) -> int:
     if args.duration is not None and args.duration < 10:
         raise UsageError(f"--duration must be at least 10 s, got {args.duration:g}")
-    if args.seeds < 1:
+    if args.seeds is not None and args.seeds < 1:
         raise UsageError(f"--seeds must be at least 1, got {args.seeds}")
     if args.workers is not None and args.workers < 0:
         raise UsageError(f"--workers must be 0 or more, got {args.workers}")

@@ -11,8 +11,8 @@ from pyomo.environ import value as pyo_value
 
 from mdfpyomo.cli import LOOP_METHODS, main
 from mdfpyomo.control.nmpc import NMPC, NMPCConfig
-from mdfpyomo.loop.runner import METHODS, LoopConfig, run_loop
-from mdfpyomo.loop.tables import run_table
+from mdfpyomo.loop.runner import METHODS, LoopConfig, LoopResult, run_loop
+from mdfpyomo.loop.tables import gap_share, gap_summary, run_table, table_frame
 from mdfpyomo.parameters import load_parameters, nominal_path
 from mdfpyomo.stiction.deadband import DeadbandConfig, deadband_L
 from mdfpyomo.stiction.settings import CompensationConfig, load_compensation
@@ -111,6 +111,36 @@ def test_cli_bad_compensation_setting_is_one_line(tmp_path, capsys, args, words)
 
 
 @pytest.mark.slow
+def _fake_run(ise: float) -> LoopResult:
+    # 12 samples whose ISE (sum e^2 * 5 s) is ``ise``: one error sample
+    e = np.zeros(12)
+    e[3] = np.sqrt(ise / 5.0)
+    ts = pd.DataFrame({"time_s": 5.0 * np.arange(12), "X_fR": 60.0, "X_f_true": 60.0 + e})
+    return LoopResult(timeseries=ts, metrics={"ISE": ise}, events=[])
+
+
+def test_gap_won_back_is_paired_by_seed_and_summarised_on_the_means():
+    """perfect/nocomp/db-penalty ISE 10/20/14 (seed 0) and 10/30/25 (seed 1):
+    60 % and 25 % of each seed's gap; on the means 10/25/19.5, 36.7 %."""
+    assert gap_share(14.0, 10.0, 20.0) == pytest.approx(60.0)
+    assert np.isnan(gap_share(14.0, 20.0, 20.0))  # no gap to win
+    ise = {("perfect", 0): 10.0, ("nocomp", 0): 20.0, ("db-penalty", 0): 14.0,
+           ("perfect", 1): 10.0, ("nocomp", 1): 30.0, ("db-penalty", 1): 25.0}
+    results = {k: _fake_run(v) for k, v in ise.items()}
+    df = table_frame("table1", results)
+    row = df.loc["ISE_gap_won_pct"]
+    assert row["db-penalty"] == pytest.approx(42.5)
+    assert row["db-penalty_std"] == pytest.approx(np.std([60.0, 25.0], ddof=1))
+    assert row["perfect"] == pytest.approx(100.0) and row["nocomp"] == pytest.approx(0.0)
+    # the paper's Table I: (553.96 - 372.52) / (553.96 - 399.67)
+    assert row["db-penalty_paper"] == pytest.approx(117.6, abs=0.05)
+    line = gap_summary(results, ["perfect", "nocomp", "db-penalty"])
+    assert "db-penalty 37 % (1 of 2 seeds at >= 50 %)" in line
+    # without nocomp there is no gap, and no row
+    del results[("nocomp", 1)]
+    assert "ISE_gap_won_pct" not in table_frame("table1", results).index
+
+
 def test_table_runs_give_the_same_numbers_serial_and_on_a_local_cluster(tmp_path):
     """Two noise seeds of one method, 30 s each: in this process, then on 2 dask workers.
 

@@ -178,13 +178,15 @@ def test_mip_study_caps_slow_variants_and_tables_the_mip_rows(tmp_path):
     from mdfpyomo.stiction.settings import load_compensation
 
     comp = load_compensation()
-    specs = {s["method"]: s for s in run_specs("mip", 5, None, "p.toml", comp)}
+    listed = run_specs("mip", None, None, "p.toml", comp)
+    assert {s["seed"] for s in listed} == {0}  # the paper's step test alone by default
+    specs = {s["method"]: s for s in listed}
     assert specs["tanh-model"]["duration"] == 600.0 and specs["perfect"]["duration"] is None
     assert specs["mip-mindtpy"]["duration"] == 360.0
     assert specs["miqp-gurobi"]["loop_method"] == "mip"
     assert specs["miqp-gurobi"]["mip"] == {"solver": "gurobi", "formulation": "miqp"}
     # a cap never lengthens an asked duration
-    assert {s["method"]: s["duration"] for s in run_specs("mip", 5, 20.0, "p.toml", comp)
+    assert {s["method"]: s["duration"] for s in run_specs("mip", None, 20.0, "p.toml", comp)
             }["tanh-model"] == 20.0
     with pytest.raises(ValueError, match="no method 'nocomp'"):
         run_table("mip", tmp_path, nominal_path(), comp, methods=("nocomp",))

@@ -24,6 +24,7 @@ from mdfpyomo.plant import (Plant, PlantParameterError, load_plant_parameters, s
 from mdfpyomo.plant.actuators import Kano, Perfect, Sticky
 from mdfpyomo.plant.cli_support import simulate_pde
 from mdfpyomo.plant.cyclone import Cyclone
+from mdfpyomo.plant.disturbances import STEP_ORDER, step_times
 from mdfpyomo.plant.mixing import flap_loss, mix
 from mdfpyomo.plant.tube import _p_ws, equilibrium_moisture, wet_bulb
 
@@ -319,6 +320,31 @@ def test_step_scenario_table():
     assert noise["T_hot"].iloc[-1] != OP.T_hot + 15.0
     assert noise["T_hot"].std() > 1.0 and noise["dX"].std() > 0.01
     pd.testing.assert_frame_equal(noise, scenario_table("noise", OP, P, seed=1))
+
+
+def test_step_test_seeds_move_each_step_by_whole_samples_within_the_jitter():
+    """Seed 0 is the paper's test; seeds >= 1 move each step, reproducibly,
+    by a multiple of 5 s within step_jitter; the noise test's steps never move."""
+    paper = [300.0, 600.0, 900.0, 1200.0, 1500.0]
+    assert step_times("steps", P, 0) == paper
+    jitter = P.scenario.step_jitter
+    assert jitter == 30.0
+    moved = [step_times("steps", P, s) for s in range(1, 21)]
+    offsets = np.array(moved) - paper
+    assert np.all(np.abs(offsets) <= jitter) and np.all(offsets % 5.0 == 0.0)
+    assert (offsets != 0).mean() > 0.5 and len({tuple(t) for t in moved}) == 20
+    # both ends of the range are drawn
+    assert offsets.min() == -jitter and offsets.max() == jitter
+    assert step_times("steps", P, 3) == moved[2]
+    assert all(step_times("noise", P, s) == paper for s in range(5))
+    # the table follows the moved times, the step sizes are the test's
+    t = step_times("steps", P, 3)
+    tab = scenario_table("steps", OP, P, seed=3).set_index("time_s")
+    for var, t_k, size in zip(STEP_ORDER, t, (3.0, 15.0, 3.0, 5.0)):
+        assert tab.loc[t_k - 5.0, var] == getattr(OP, var) and \
+            tab.loc[t_k, var] == pytest.approx(getattr(OP, var) + size)
+    assert tab.loc[t[4], "d_f"] == pytest.approx(1.125 * P.tube.d_f)
+    assert tab.loc[t[4] - 5.0, "d_f"] == P.tube.d_f
 
 
 def test_steady_state_responses_agree_in_sign_with_the_grey_box_model(nominal_plant):

@@ -59,7 +59,7 @@ from mdfpyomo.estimation.mhe import MHE, MHEConfig
 from mdfpyomo.loop.faults import FAULT_SIGNALS, FaultInjector, FaultSizes, fault_summary
 from mdfpyomo.loop.metrics import loop_metrics
 from mdfpyomo.parameters import OperatingPoint, Parameters, load_parameters
-from mdfpyomo.plant.disturbances import scenario_table
+from mdfpyomo.plant.disturbances import scenario_table, step_times
 from mdfpyomo.plant.parameters import PlantParameters, load_plant_parameters
 from mdfpyomo.plant.simulator import Plant
 from mdfpyomo.stiction.settings import CompensationConfig
@@ -89,7 +89,8 @@ class LoopConfig:
     method : one of :data:`METHODS`.
     scenario : ``steps`` or ``noise`` (mdfpyomo.plant.disturbances).
     duration : s; default the scenario's end (1800 s).
-    seed : seed of the noise scenario and of the sensor noise.
+    seed : seed of the noise scenario and of the sensor noise; of the step
+        test, >= 1 moves its step times (``step_times``; 0 is the paper's test).
     nmpc, mhe : controller and estimator configurations.
     deadline : time budget of one sample, s (the paper's 4 s).
     fail_steps : samples at which the NMPC is run with ``max_iter = 0``, a
@@ -139,10 +140,10 @@ class LoopResult:
     events: list
 
 
-def scenario_events(plant_params: PlantParameters, duration: float) -> list[float]:
-    """Times of the scenario's steps inside ``duration``, s."""
-    s = plant_params.scenario
-    return [s.t_first + k * s.t_every for k in range(5) if s.t_first + k * s.t_every < duration]
+def scenario_events(plant_params: PlantParameters, duration: float, scenario: str = "steps",
+                    seed: int = 0) -> list[float]:
+    """Times of the scenario's steps inside ``duration``, s (:func:`step_times`)."""
+    return [t for t in step_times(scenario, plant_params, seed) if t < duration]
 
 
 def run_loop(cfg: LoopConfig, params: Parameters,
@@ -259,7 +260,7 @@ def run_loop(cfg: LoopConfig, params: Parameters,
                   f"X_f {y['X_f']:.2f} % (set point {float(row_sc['X_fR']):.2f}), "
                   f"wall {time.perf_counter() - wall0:.0f} s", file=sys.stderr, flush=True)
     ts = pd.DataFrame(rows)
-    events = scenario_events(pp, duration)
+    events = scenario_events(pp, duration, cfg.scenario, cfg.seed)
     metrics = loop_metrics(ts, events, cfg.deadline)
     metrics["build_s"] = build_s
     metrics["faults"] = fault_summary(cfg.faults, ts)

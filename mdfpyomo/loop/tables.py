@@ -1,10 +1,15 @@
 """The paper's Tables I and II: every method (and seed) as one closed loop, run by dask.
 
 ``table1``: the step test, five methods (perfect, nocomp, ext-windup,
-mpc-windup, db-penalty), one run each (the step scenario has no random
-part).  ``table2``: the noise test, four methods (perfect, nocomp,
-mpc-windup, db-penalty) over ``seeds`` seeds 0..N-1, mean and standard
-deviation (ddof 1) of each metric.  ``mip``: the step test with the smooth
+mpc-windup, db-penalty), one run each by default (seed 0, the paper's
+test); with ``seeds`` N > 1 also seeds 1..N-1, copies of the test with
+moved step times (:func:`mdfpyomo.plant.disturbances.step_times`).
+``table2``: the noise test, four methods (perfect, nocomp, mpc-windup,
+db-penalty) over ``seeds`` seeds 0..N-1 (default 5).  Each metric is the
+mean and standard deviation (ddof 1) over the seeds.  Where perfect and
+nocomp ran, the row ``ISE_gap_won_pct`` is each run's share of its seed's
+ISE gap, 100 (ISE_nocomp - ISE) / (ISE_nocomp - ISE_perfect), and
+table.md adds the share on the mean ISEs and how many seeds reach 50 %.  ``mip``: the step test with the smooth
 methods, tanh-model and the MIP NMPC with each solver
 (:data:`MIP_VARIANTS`, docs/mip.md); a variant too slow for the whole
 1800 s runs a stated shorter version, and the table's ``ISE over the
@@ -43,6 +48,12 @@ from mdfpyomo.loop.outputs import METRIC_KEYS, read_run, same_run, write_run
 ROWS = {"ISE": "ISE", "IAE5": "IAE 5%", "IAE3": "IAE 3%", "Te95_s": "Te 95% [s]",
         "cpu_nmpc_mean_s": "CPU NMPC [s]", "moves_a_c": "a_c Mov", "moves_a_f": "a_f Mov",
         "deadline_misses": "deadline misses", "solver_failures": "solver failures"}
+
+#: The row of the share of the ISE gap won back (tables with perfect and nocomp).
+GAP_ROW = {"ISE_gap_won_pct": "ISE gap won back [%]"}
+
+#: The issue's bar on that share, % (docs/compensation.md).
+GAP_BAR_PCT = 50.0
 
 #: The paper's values (Table I: step test; Table II: noise test); Te of nocomp is '-'.
 PAPER = {
@@ -95,6 +106,7 @@ class TableSpec:
     scenario: str
     methods: tuple
     title: str
+    seeds: int = 1  # default number of seeds (--seeds)
     variants: dict = field(default_factory=dict)  # label -> MIP_VARIANTS-style settings
     rows: dict = field(default_factory=dict)      # rows beyond ROWS
 
@@ -103,7 +115,7 @@ TABLES = {
     "table1": TableSpec("steps", ("perfect", "nocomp", "ext-windup", "mpc-windup", "db-penalty"),
                         "Table I: performance under step-type disturbances"),
     "table2": TableSpec("noise", ("perfect", "nocomp", "mpc-windup", "db-penalty"),
-                        "Table II: performance under process noise"),
+                        "Table II: performance under process noise", seeds=5),
     "mip": TableSpec("steps", tuple(MIP_VARIANTS),
                      "MIP against the smooth methods: performance under step-type disturbances",
                      variants=MIP_VARIANTS, rows=MIP_ROWS),
@@ -137,16 +149,19 @@ def run_one(spec: dict):
     return spec, result, time.perf_counter() - t
 
 
-def run_specs(table: str, seeds: int, duration: float | None, params: str | Path,
+def run_specs(table: str, seeds: int | None, duration: float | None, params: str | Path,
               compensation, methods: tuple | None = None) -> list[dict]:
-    """The runs of a table, one spec each (table1 has one seed: its scenario has no noise)."""
+    """The runs of a table, one spec each, over seeds 0..seeds-1 (default the table's).
+
+    Seed 0 of the step test is the paper's test; seeds >= 1 move its step
+    times (:func:`mdfpyomo.plant.disturbances.step_times`).
+    """
     t = TABLES[table]
     methods = methods or t.methods
     comp = dataclasses.asdict(compensation)
     comp.pop("method")
-    n = 1 if t.scenario == "steps" else seeds
     specs = []
-    for s in range(n):
+    for s in range(t.seeds if seeds is None else seeds):
         for m in methods:
             v = t.variants.get(m, {})
             d = duration
@@ -173,7 +188,8 @@ def run_folder(out: Path, spec: dict, n_seeds: int) -> Path:
 
 
 def run_table(table: str, out: str | Path, params: str | Path, compensation,
-              seeds: int = 5, duration: float | None = None, workers: int | None = None,
+              seeds: int | None = None, duration: float | None = None,
+              workers: int | None = None,
               scheduler: str | None = None, methods: tuple | None = None,
               progress=print) -> dict:
     """Run every spec of ``table``, write its files; returns the summary (also study.json).
@@ -184,7 +200,9 @@ def run_table(table: str, out: str | Path, params: str | Path, compensation,
     out : output folder.
     params : the controller's parameter TOML.
     compensation : CompensationConfig of the compensators' settings.
-    seeds : noise seeds of table2 (0..seeds-1).
+    seeds : seeds 0..seeds-1 (default the table's: 5 for table2, 1 otherwise);
+        of table2 the noise, of table1 and mip the step times (seed 0 the
+        paper's test, >= 1 moved step times).
     duration : simulated time per run, s (default the scenario's 1800 s).
     workers : LocalCluster processes (default min(runs, CPUs)); 0 runs in this process.
     scheduler : address of an existing dask scheduler (``workers`` is then ignored).
@@ -262,21 +280,57 @@ def table_frame(table: str, results: dict) -> pd.DataFrame:
     paper = PAPER[table]
     rows = {**ROWS, **spec.rows}
     common = common_window(results) if "ISE_common" in spec.rows else None
+    gaps = gap_shares(results)
+    if gaps:
+        rows.update(GAP_ROW)
     cols = {}
     for m in ran_methods(spec, results):
         j = spec.methods.index(m)
         runs = [r for (meth, _), r in sorted(results.items()) if meth == m]
         vals = {k: np.array([row_value(r, k, common) for r in runs], dtype=float)
-                for k in rows}
+                for k in rows if k not in GAP_ROW}
+        if gaps:
+            vals["ISE_gap_won_pct"] = np.array(
+                [gaps.get((m, s), np.nan) for (meth, s) in sorted(results) if meth == m])
         cols[m] = {k: float(np.nanmean(v)) if np.isfinite(v).any() else np.nan
                    for k, v in vals.items()}
         cols[f"{m}_std"] = {k: float(np.nanstd(v, ddof=1)) if np.isfinite(v).sum() > 1 else np.nan
                             for k, v in vals.items()}
         cols[f"{m}_paper"] = {k: (np.nan if k not in paper or paper[k][j] is None
                                   else float(paper[k][j])) for k in rows}
+        if gaps and "ISE" in paper:
+            ise_p = dict(zip(spec.methods, paper["ISE"]))
+            cols[f"{m}_paper"]["ISE_gap_won_pct"] = round(gap_share(
+                ise_p[m], ise_p["perfect"], ise_p["nocomp"]), 1)
     df = pd.DataFrame(cols)
     df.index.name = "metric"
     return df
+
+
+def gap_share(ise: float, ise_perfect: float, ise_nocomp: float) -> float:
+    """Share of the ISE gap between nocomp and perfect that a run wins back, %.
+
+    100 (ISE_nocomp - ISE) / (ISE_nocomp - ISE_perfect): 0 for nocomp, 100
+    for perfect, >= :data:`GAP_BAR_PCT` meets the bar ISE <= perfect + 0.5
+    (nocomp - perfect).  NaN when the gap is not positive.
+    """
+    gap = ise_nocomp - ise_perfect
+    return 100.0 * (ise_nocomp - ise) / gap if gap > 0 else np.nan
+
+
+def gap_shares(results: dict) -> dict:
+    """(method, seed) -> :func:`gap_share` of its ISE against the same seed's
+    perfect and nocomp runs; empty unless both ran (ISE over the common window
+    if the runs' lengths differ)."""
+    seeds = sorted({s for _, s in results})
+    if not all(("perfect", s) in results and ("nocomp", s) in results for s in seeds):
+        return {}
+    lengths = {float(r.timeseries["time_s"].iloc[-1]) for r in results.values()}
+    common = common_window(results) if len(lengths) > 1 else None
+    key = "ISE" if common is None else "ISE_common"
+    ise = {ms: row_value(r, key, common) for ms, r in results.items()}
+    return {(m, s): gap_share(ise[(m, s)], ise[("perfect", s)], ise[("nocomp", s)])
+            for (m, s) in results}
 
 
 def common_window(results: dict) -> float:
@@ -337,13 +391,15 @@ def write_tables(table: str, results: dict, summary: dict, out: Path) -> None:
                 "such table)")
              + ". Metrics as in docs/design.md section 2; X_f in %, t in s.", "",
              head, "|" + "---|" * (len(methods) + 1)]
-    rows = {**ROWS, **spec.rows}
+    rows = {**ROWS, **spec.rows, **{k: v for k, v in GAP_ROW.items() if k in df.index}}
     if "ISE_common" in rows:
         rows["ISE_common"] = f"ISE over the first {common_window(results):g} s"
     for k, label in rows.items():
         cells = [_cell(df.loc[k, m], df.loc[k, f"{m}_std"], df.loc[k, f"{m}_paper"])
                  for m in methods]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
+    if "ISE_gap_won_pct" in df.index and summary["seeds"] > 1:
+        lines += ["", gap_summary(results, methods)]
     dur = summary["duration_s"]
     capped = {m: v["duration"] for m, v in spec.variants.items() if "duration" in v
               and m in methods}
@@ -354,6 +410,24 @@ def write_tables(table: str, results: dict, summary: dict, out: Path) -> None:
     write_text(out / "table.md", "\n".join(lines))
     plot_methods(results, spec, out / "figure.png")
     write_text(out / "study.json", json.dumps(summary, indent=1) + "\n")
+
+
+def gap_summary(results: dict, methods: list[str]) -> str:
+    """One line: per method the share of the gap on the mean ISEs and how
+    many seeds meet the bar (>= :data:`GAP_BAR_PCT` %)."""
+    gaps = gap_shares(results)
+    parts = []
+    for m in methods:
+        if m in ("perfect", "nocomp"):
+            continue
+        seeds = sorted(s for meth, s in results if meth == m)
+        mean = {c: np.mean([row_value(results[(c, s)], "ISE") for s in seeds])
+                for c in (m, "perfect", "nocomp")}
+        share = gap_share(mean[m], mean["perfect"], mean["nocomp"])
+        met = sum(gaps[(m, s)] >= GAP_BAR_PCT for s in seeds)
+        parts.append(f"{m} {share:.0f} % ({met} of {len(seeds)} seeds at >= {GAP_BAR_PCT:g} %)")
+    return ("Share of the ISE gap (nocomp - perfect) won back, on the mean ISEs: "
+            + "; ".join(parts) + ".")
 
 
 def plot_methods(results: dict, spec: TableSpec, path: Path) -> None:

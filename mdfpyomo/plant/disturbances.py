@@ -6,7 +6,10 @@ Step test (docs/design.md §1, paper section IV): starting at
     X_fR += 3 points, T_hot += 15 degC, q_f += 3 t/h,
     X0 += 2.5 points (5 % of X0 = 50 %), d_f *= 1.125
 
-each held to the end of the test (``t_end`` = 1800 s) and beyond.
+each held to the end of the test (``t_end`` = 1800 s) and beyond.  With a
+seed >= 1 each step time t_k moves by a seeded whole number of samples,
+t_k + 5 j_k s with |5 j_k| <= ``step_jitter`` (:func:`step_times`); seed 0
+is the paper's test.
 
 Noise test: the same disturbance steps, with the set point constant at
 ``X_fR + noise_dX_fR`` (the step test's final set point), plus seeded
@@ -66,6 +69,25 @@ def ou_process(n: int, sd: float, tc: float, rng: np.random.Generator,
     return z
 
 
+def step_times(name: str, p: PlantParameters, seed: int = 0) -> list[float]:
+    """Times of the five steps of a scenario, in :data:`STEP_ORDER`, s.
+
+    ``t_first + k t_every``; for the step test with ``seed`` >= 1 each one
+    moved by a whole number of samples drawn uniformly from
+    [-step_jitter, step_jitter] (rounded down to samples), so that seeds
+    1, 2, ... are perturbed copies of the test (seed 0).  The noise test's
+    steps never move: its seed drives its random processes.
+    """
+    s = p.scenario
+    times = [s.t_first + k * s.t_every for k in range(len(STEP_ORDER))]
+    if name != "steps" or int(seed) == 0:
+        return times
+    reach = int(math.floor(s.step_jitter / SAMPLE_TIME + 1e-9))
+    # its own stream: the noise test's processes use [seed, 100 + i]
+    j = np.random.default_rng([int(seed), 200]).integers(-reach, reach + 1, len(times))
+    return [t + SAMPLE_TIME * float(jk) for t, jk in zip(times, j)]
+
+
 def scenario_deviations(name: str, times, p: PlantParameters, seed: int = 0) -> pd.DataFrame:
     """Deviations from nominal of a scenario at the sample times ``times`` (s).
 
@@ -88,8 +110,8 @@ def scenario_deviations(name: str, times, p: PlantParameters, seed: int = 0) -> 
     sizes = {"X_fR": s.step_X_fR, "T_hot": s.step_T_hot, "q_f": s.step_q_f,
              "X0": s.step_X0, "d_f": s.step_d_f}
     steps = {}
-    for k, var in enumerate(STEP_ORDER):
-        on = t >= s.t_first + k * s.t_every - 1e-9
+    for var, t_step in zip(STEP_ORDER, step_times(name, p, seed)):
+        on = t >= t_step - 1e-9
         steps[var] = np.where(on, sizes[var], 0.0)
     out = pd.DataFrame({"time_s": t})
     out["dX_fR"] = steps["X_fR"] if name == "steps" else np.full(n, s.noise_dX_fR)

@@ -154,6 +154,8 @@ class ScenarioParameters:
     t_first: float = _p("s", "time of the first step", "nonneg")
     t_every: float = _p("s", "time between steps")
     t_end: float = _p("s", "end of the test")
+    step_jitter: float = _p("s", "step test with a seed >= 1: each step time moves by a "
+                            "whole number of samples in [-step_jitter, step_jitter]", "nonneg")
     noise_dX_fR: float = _p("%", "noise test: constant set point above X_fR, points", "any")
     sd_T_hot_proc: float = _p("K", "noise test: std of the T_hot process", "nonneg")
     tc_T_hot_proc: float = _p("s", "noise test: correlation time of T_hot")
