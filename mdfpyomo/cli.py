@@ -352,7 +352,7 @@ def _add_study(sub) -> None:
                    help="controller model parameters (default: data/parameters/fitted_pde.toml)")
     _add_compensation_options(p)
     add_out(p, "DIR", "study folder", folder=True,
-            files=("table.csv", "table.md", "figure.png", "study.json"))
+            files=("table.csv", "table.md", "figure.png", "gap.png", "study.json"))
     add_quiet(p)
     p.set_defaults(func=_run_study)
 
@@ -380,7 +380,8 @@ def _run_study(args) -> int:
                   workers=args.workers, scheduler=args.scheduler, methods=methods,
                   progress=lambda line: print(line, flush=True))
     print(Path(args.out, "table.md").read_text())
-    print(f"wrote {args.out}/table.csv, table.md, figure.png, study.json; wall time "
+    gap = ", gap.png" if Path(args.out, "gap.png").exists() and s["seeds"] > 1 else ""
+    print(f"wrote {args.out}/table.csv, table.md, figure.png{gap}, study.json; wall time "
           f"{s['wall_s']:.0f} s on {s['workers'] or 1} worker(s) ({s['where']})")
     return 0
 

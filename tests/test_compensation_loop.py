@@ -12,7 +12,8 @@ from pyomo.environ import value as pyo_value
 from mdfpyomo.cli import LOOP_METHODS, main
 from mdfpyomo.control.nmpc import NMPC, NMPCConfig
 from mdfpyomo.loop.runner import METHODS, LoopConfig, LoopResult, run_loop
-from mdfpyomo.loop.tables import gap_share, gap_summary, run_table, table_frame
+from mdfpyomo.loop.tables import (gap_share, gap_summary, run_table, table_frame,
+                                  write_tables)
 from mdfpyomo.parameters import load_parameters, nominal_path
 from mdfpyomo.stiction.deadband import DeadbandConfig, deadband_L
 from mdfpyomo.stiction.settings import CompensationConfig, load_compensation
@@ -115,11 +116,12 @@ def _fake_run(ise: float) -> LoopResult:
     # 12 samples whose ISE (sum e^2 * 5 s) is ``ise``: one error sample
     e = np.zeros(12)
     e[3] = np.sqrt(ise / 5.0)
-    ts = pd.DataFrame({"time_s": 5.0 * np.arange(12), "X_fR": 60.0, "X_f_true": 60.0 + e})
+    ts = pd.DataFrame({"time_s": 5.0 * np.arange(12), "X_fR": 60.0, "X_f_true": 60.0 + e,
+                       "T_in": 180.0, "a_c_pos": 20.0, "a_f_pos": 30.0})
     return LoopResult(timeseries=ts, metrics={"ISE": ise}, events=[])
 
 
-def test_gap_won_back_is_paired_by_seed_and_summarised_on_the_means():
+def test_gap_won_back_is_paired_by_seed_and_summarised_on_the_means(tmp_path):
     """perfect/nocomp/db-penalty ISE 10/20/14 (seed 0) and 10/30/25 (seed 1):
     60 % and 25 % of each seed's gap; on the means 10/25/19.5, 36.7 %."""
     assert gap_share(14.0, 10.0, 20.0) == pytest.approx(60.0)
@@ -136,6 +138,12 @@ def test_gap_won_back_is_paired_by_seed_and_summarised_on_the_means():
     assert row["db-penalty_paper"] == pytest.approx(117.6, abs=0.05)
     line = gap_summary(results, ["perfect", "nocomp", "db-penalty"])
     assert "db-penalty 37 % (1 of 2 seeds at >= 50 %)" in line
+    summary = {"seeds": 2, "runs": 6, "ran": 6, "duration_s": 60.0, "wall_s": 1.0,
+               "workers": 0, "where": "serial"}
+    write_tables("table1", results, summary, tmp_path)
+    md = (tmp_path / "table.md").read_text()
+    assert "| ISE gap won back [%] | 100 ± 0 (100) | 0 ± 0 (0) | 42.5 ± 25 (117.6) |" in md
+    assert line in md and (tmp_path / "gap.png").stat().st_size > 5_000
     # without nocomp there is no gap, and no row
     del results[("nocomp", 1)]
     assert "ISE_gap_won_pct" not in table_frame("table1", results).index

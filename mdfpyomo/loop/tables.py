@@ -400,6 +400,7 @@ def write_tables(table: str, results: dict, summary: dict, out: Path) -> None:
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     if "ISE_gap_won_pct" in df.index and summary["seeds"] > 1:
         lines += ["", gap_summary(results, methods)]
+        plot_gaps(results, methods, out / "gap.png")
     dur = summary["duration_s"]
     capped = {m: v["duration"] for m, v in spec.variants.items() if "duration" in v
               and m in methods}
@@ -428,6 +429,39 @@ def gap_summary(results: dict, methods: list[str]) -> str:
         parts.append(f"{m} {share:.0f} % ({met} of {len(seeds)} seeds at >= {GAP_BAR_PCT:g} %)")
     return ("Share of the ISE gap (nocomp - perfect) won back, on the mean ISEs: "
             + "; ".join(parts) + ".")
+
+
+def plot_gaps(results: dict, methods: list[str], path: Path) -> None:
+    """Each seed's share of the ISE gap won back, per compensation method, with the 50 % bar."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from mdfpyomo.atomic import save_figure
+
+    gaps = gap_shares(results)
+    shown = [m for m in methods if m not in ("perfect", "nocomp")]
+    fig, ax = plt.subplots(figsize=(6, 3.5))
+    for j, m in enumerate(shown):
+        seeds = sorted(s for meth, s in results if meth == m)
+        v = np.array([gaps[(m, s)] for s in seeds])
+        ax.plot(np.full(len(v), j) + np.linspace(-0.15, 0.15, len(v)), v, "o", ms=5,
+                color=f"C{j}", alpha=0.8)
+        ax.plot([j - 0.25, j + 0.25], [np.nanmean(v)] * 2, color="k", lw=1.5)
+        if 0 in seeds:  # the paper's test
+            ax.plot(j - 0.15, gaps[(m, 0)], "s", mfc="none", mec="k", ms=9)
+    ax.axhline(GAP_BAR_PCT, color="r", lw=1, ls="--", label=f"bar ({GAP_BAR_PCT:g} %)")
+    ax.axhline(100.0, color="0.5", lw=0.8, label="perfect")
+    ax.axhline(0.0, color="0.5", lw=0.8, ls=":", label="nocomp")
+    ax.set_xticks(range(len(shown)), shown)
+    ax.set_ylabel("ISE gap won back [%]")
+    ax.set_title("each seed (dots), mean (bar), seed 0 (square)", fontsize=9)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=100)
+    plt.close(fig)
 
 
 def plot_methods(results: dict, spec: TableSpec, path: Path) -> None:
