@@ -9,7 +9,8 @@ db-penalty) over ``seeds`` seeds 0..N-1 (default 5).  Each metric is the
 mean and standard deviation (ddof 1) over the seeds.  Where perfect and
 nocomp ran, the row ``ISE_gap_won_pct`` is each run's share of its seed's
 ISE gap, 100 (ISE_nocomp - ISE) / (ISE_nocomp - ISE_perfect), and
-table.md adds the share on the mean ISEs and how many seeds reach 50 %.  ``mip``: the step test with the smooth
+table.md adds the share on the mean ISEs and how many seeds reach 50 %
+(with gap.png, each seed's share).  ``mip``: the step test with the smooth
 methods, tanh-model and the MIP NMPC with each solver
 (:data:`MIP_VARIANTS`, docs/mip.md); a variant too slow for the whole
 1800 s runs a stated shorter version, and the table's ``ISE over the

@@ -4,7 +4,7 @@ Step test (docs/design.md §1, paper section IV): starting at
 ``t_first`` = 300 s and every ``t_every`` = 300 s, in this order::
 
     X_fR += 3 points, T_hot += 15 degC, q_f += 3 t/h,
-    X0 += 2.5 points (5 % of X0 = 50 %), d_f *= 1.125
+    X0 += 5 points, d_f *= 1.125
 
 each held to the end of the test (``t_end`` = 1800 s) and beyond.  With a
 seed >= 1 each step time t_k moves by a seeded whole number of samples,
