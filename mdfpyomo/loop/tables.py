@@ -330,7 +330,8 @@ def gap_shares(results: dict) -> dict:
     common = common_window(results) if len(lengths) > 1 else None
     key = "ISE" if common is None else "ISE_common"
     ise = {ms: row_value(r, key, common) for ms, r in results.items()}
-    return {(m, s): gap_share(ise[(m, s)], ise[("perfect", s)], ise[("nocomp", s)])
+    # rounded so that perfect's 100 % has no round-off spread
+    return {(m, s): round(gap_share(ise[(m, s)], ise[("perfect", s)], ise[("nocomp", s)]), 9)
             for (m, s) in results}
 
 
