@@ -111,7 +111,6 @@ def test_cli_bad_compensation_setting_is_one_line(tmp_path, capsys, args, words)
     assert not (tmp_path / "x" / "timeseries.csv").exists()
 
 
-@pytest.mark.slow
 def _fake_run(ise: float) -> LoopResult:
     # 12 samples whose ISE (sum e^2 * 5 s) is ``ise``: one error sample
     e = np.zeros(12)
@@ -149,6 +148,7 @@ def test_gap_won_back_is_paired_by_seed_and_summarised_on_the_means(tmp_path):
     assert "ISE_gap_won_pct" not in table_frame("table1", results).index
 
 
+@pytest.mark.slow
 def test_table_runs_give_the_same_numbers_serial_and_on_a_local_cluster(tmp_path):
     """Two noise seeds of one method, 30 s each: in this process, then on 2 dask workers.
 
