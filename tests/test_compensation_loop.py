@@ -117,7 +117,7 @@ def _fake_run(ise: float) -> LoopResult:
     e[3] = np.sqrt(ise / 5.0)
     ts = pd.DataFrame({"time_s": 5.0 * np.arange(12), "X_fR": 60.0, "X_f_true": 60.0 + e,
                        "T_in": 180.0, "a_c_pos": 20.0, "a_f_pos": 30.0})
-    return LoopResult(timeseries=ts, metrics={"ISE": ise}, events=[])
+    return LoopResult(timeseries=ts, metrics={"ISE": ise, "run_wall_s": 10.0}, events=[])
 
 
 def test_gap_won_back_is_paired_by_seed_and_summarised_on_the_means(tmp_path):
@@ -139,10 +139,12 @@ def test_gap_won_back_is_paired_by_seed_and_summarised_on_the_means(tmp_path):
     assert "db-penalty 37 % (1 of 2 seeds at >= 50 %)" in line
     summary = {"seeds": 2, "runs": 6, "ran": 6, "duration_s": 60.0, "wall_s": 1.0,
                "workers": 0, "where": "serial"}
+    del results[("perfect", 1)].metrics["run_wall_s"]  # a folder from before runs recorded it
     write_tables("table1", results, summary, tmp_path)
     md = (tmp_path / "table.md").read_text()
     assert "| ISE gap won back [%] | 100 ± 0 (100) | 0 ± 0 (0) | 42.5 ± 25 (117.6) |" in md
     assert line in md and (tmp_path / "gap.png").stat().st_size > 5_000
+    assert "wall times sum to 50 s (1 run(s) written before runs recorded theirs)." in md
     # without nocomp there is no gap, and no row
     del results[("nocomp", 1)]
     assert "ISE_gap_won_pct" not in table_frame("table1", results).index

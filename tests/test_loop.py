@@ -59,6 +59,9 @@ def test_cli_loop_writes_timeseries_metrics_and_figure(tmp_path):
         assert col in ts.columns
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(METRIC_KEYS) <= set(metrics)
+    # the run's own wall time: at least its NMPC and MHE solves, build included
+    solves = float((ts["nmpc_wall_s"] + ts["mhe_wall_s"]).sum())
+    assert metrics["extra"]["run_wall_s"] >= solves + metrics["extra"]["build_s"] > 0
     assert (out / "figure.png").stat().st_size > 10_000
 
 

@@ -263,6 +263,8 @@ def run_loop(cfg: LoopConfig, params: Parameters,
     events = scenario_events(pp, duration, cfg.scenario, cfg.seed)
     metrics = loop_metrics(ts, events, cfg.deadline)
     metrics["build_s"] = build_s
+    # the whole run, build included: a study that reads it back still knows its cost
+    metrics["run_wall_s"] = time.perf_counter() - t_build
     metrics["faults"] = fault_summary(cfg.faults, ts)
     if cfg.method == "mip":
         metrics["mip"] = mip_summary(ts, cfg.mip)

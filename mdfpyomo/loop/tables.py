@@ -409,10 +409,21 @@ def write_tables(table: str, results: dict, summary: dict, out: Path) -> None:
     lines += ["", f"{summary['runs']} runs of {'1800 (the scenario)' if dur is None else f'{dur:g}'}"
               f" s each" + ("".join(f", {m} at most {d:g} s" for m, d in capped.items()))
               + f" ({summary['ran']} run now), wall time {summary['wall_s']:.0f} s on "
-              f"{summary['workers'] or 1} worker(s): {summary['where']}.", ""]
+              f"{summary['workers'] or 1} worker(s): {summary['where']}. " + runs_wall(results),
+              ""]
     write_text(out / "table.md", "\n".join(lines))
     plot_methods(results, spec, out / "figure.png")
     write_text(out / "study.json", json.dumps(summary, indent=1) + "\n")
+
+
+def runs_wall(results: dict) -> str:
+    """One sentence: the sum of the runs' own wall times (metrics ``run_wall_s``), s."""
+    walls = [r.metrics.get("run_wall_s") for r in results.values()]
+    known = [float(w) for w in walls if w is not None and np.isfinite(w)]
+    text = f"The runs' own wall times sum to {sum(known):.0f} s"
+    if len(known) < len(walls):
+        text += f" ({len(walls) - len(known)} run(s) written before runs recorded theirs)"
+    return text + "."
 
 
 def gap_summary(results: dict, methods: list[str]) -> str:
