@@ -12,7 +12,7 @@ from pyomo.environ import value as pyo_value
 from mdfpyomo.cli import LOOP_METHODS, main
 from mdfpyomo.control.nmpc import NMPC, NMPCConfig
 from mdfpyomo.loop.runner import METHODS, LoopConfig, LoopResult, run_loop
-from mdfpyomo.loop.tables import (gap_share, gap_summary, run_table, table_frame,
+from mdfpyomo.loop.tables import (gap_share, gap_summary, paired_ise, run_table, table_frame,
                                   write_tables)
 from mdfpyomo.parameters import load_parameters, nominal_path
 from mdfpyomo.stiction.deadband import DeadbandConfig, deadband_L
@@ -135,7 +135,7 @@ def test_gap_won_back_is_paired_by_seed_and_summarised_on_the_means(tmp_path):
     assert row["perfect"] == pytest.approx(100.0) and row["nocomp"] == pytest.approx(0.0)
     # the paper's Table I: (553.96 - 372.52) / (553.96 - 399.67)
     assert row["db-penalty_paper"] == pytest.approx(117.6, abs=0.05)
-    line = gap_summary(results, ["perfect", "nocomp", "db-penalty"])
+    line = gap_summary(paired_ise(results), ["perfect", "nocomp", "db-penalty"])
     assert "db-penalty 37 % (1 of 2 seeds at >= 50 %)" in line
     summary = {"seeds": 2, "runs": 6, "ran": 6, "duration_s": 60.0, "wall_s": 1.0,
                "workers": 0, "where": "serial"}

@@ -281,7 +281,7 @@ def table_frame(table: str, results: dict) -> pd.DataFrame:
     paper = PAPER[table]
     rows = {**ROWS, **spec.rows}
     common = common_window(results) if "ISE_common" in spec.rows else None
-    gaps = gap_shares(results)
+    gaps = gap_shares(paired_ise(results))
     if gaps:
         rows.update(GAP_ROW)
     cols = {}
@@ -319,20 +319,24 @@ def gap_share(ise: float, ise_perfect: float, ise_nocomp: float) -> float:
     return 100.0 * (ise_nocomp - ise) / gap if gap > 0 else np.nan
 
 
-def gap_shares(results: dict) -> dict:
-    """(method, seed) -> :func:`gap_share` of its ISE against the same seed's
-    perfect and nocomp runs; empty unless both ran (ISE over the common window
-    if the runs' lengths differ)."""
-    seeds = sorted({s for _, s in results})
+def paired_ise(results: dict) -> dict:
+    """(method, seed) -> the ISE the gap shares compare: over the common window
+    if the runs' lengths differ; empty unless every seed has perfect and nocomp."""
+    seeds = {s for _, s in results}
     if not all(("perfect", s) in results and ("nocomp", s) in results for s in seeds):
         return {}
     lengths = {float(r.timeseries["time_s"].iloc[-1]) for r in results.values()}
     common = common_window(results) if len(lengths) > 1 else None
     key = "ISE" if common is None else "ISE_common"
-    ise = {ms: row_value(r, key, common) for ms, r in results.items()}
+    return {ms: row_value(r, key, common) for ms, r in results.items()}
+
+
+def gap_shares(ise: dict) -> dict:
+    """(method, seed) -> :func:`gap_share` of its ISE (:func:`paired_ise`)
+    against the same seed's perfect and nocomp runs."""
     # rounded so that perfect's 100 % has no round-off spread
     return {(m, s): round(gap_share(ise[(m, s)], ise[("perfect", s)], ise[("nocomp", s)]), 9)
-            for (m, s) in results}
+            for (m, s) in ise}
 
 
 def common_window(results: dict) -> float:
@@ -401,8 +405,9 @@ def write_tables(table: str, results: dict, summary: dict, out: Path) -> None:
                  for m in methods]
         lines.append(f"| {label} | " + " | ".join(cells) + " |")
     if "ISE_gap_won_pct" in df.index and summary["seeds"] > 1:
-        lines += ["", gap_summary(results, methods)]
-        plot_gaps(results, methods, out / "gap.png")
+        ise = paired_ise(results)
+        lines += ["", gap_summary(ise, methods)]
+        plot_gaps(gap_shares(ise), methods, out / "gap.png")
     dur = summary["duration_s"]
     capped = {m: v["duration"] for m, v in spec.variants.items() if "duration" in v
               and m in methods}
@@ -426,17 +431,16 @@ def runs_wall(results: dict) -> str:
     return text + "."
 
 
-def gap_summary(results: dict, methods: list[str]) -> str:
+def gap_summary(ise: dict, methods: list[str]) -> str:
     """One line: per method the share of the gap on the mean ISEs and how
-    many seeds meet the bar (>= :data:`GAP_BAR_PCT` %)."""
-    gaps = gap_shares(results)
+    many seeds meet the bar (>= :data:`GAP_BAR_PCT` %); ``ise`` from :func:`paired_ise`."""
+    gaps = gap_shares(ise)
     parts = []
     for m in methods:
         if m in ("perfect", "nocomp"):
             continue
-        seeds = sorted(s for meth, s in results if meth == m)
-        mean = {c: np.mean([row_value(results[(c, s)], "ISE") for s in seeds])
-                for c in (m, "perfect", "nocomp")}
+        seeds = sorted(s for meth, s in ise if meth == m)
+        mean = {c: np.mean([ise[(c, s)] for s in seeds]) for c in (m, "perfect", "nocomp")}
         share = gap_share(mean[m], mean["perfect"], mean["nocomp"])
         met = sum(gaps[(m, s)] >= GAP_BAR_PCT for s in seeds)
         parts.append(f"{m} {share:.0f} % ({met} of {len(seeds)} seeds at >= {GAP_BAR_PCT:g} %)")
@@ -444,8 +448,9 @@ def gap_summary(results: dict, methods: list[str]) -> str:
             + "; ".join(parts) + ".")
 
 
-def plot_gaps(results: dict, methods: list[str], path: Path) -> None:
-    """Each seed's share of the ISE gap won back, per compensation method, with the 50 % bar."""
+def plot_gaps(gaps: dict, methods: list[str], path: Path) -> None:
+    """Each seed's share of the ISE gap won back (:func:`gap_shares`), per
+    compensation method, with the 50 % bar."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -453,11 +458,10 @@ def plot_gaps(results: dict, methods: list[str], path: Path) -> None:
 
     from mdfpyomo.atomic import save_figure
 
-    gaps = gap_shares(results)
     shown = [m for m in methods if m not in ("perfect", "nocomp")]
     fig, ax = plt.subplots(figsize=(6, 3.5))
     for j, m in enumerate(shown):
-        seeds = sorted(s for meth, s in results if meth == m)
+        seeds = sorted(s for meth, s in gaps if meth == m)
         v = np.array([gaps[(m, s)] for s in seeds])
         ax.plot(np.full(len(v), j) + np.linspace(-0.15, 0.15, len(v)), v, "o", ms=5,
                 color=f"C{j}", alpha=0.8)
