@@ -1,10 +1,15 @@
 """Typed, frozen parameter sets of the grey-box dryer model, loaded from TOML.
 
-Two groups, each a frozen dataclass whose fields carry ``units`` and ``doc``
+Three groups, each a frozen dataclass whose fields carry ``units`` and ``doc``
 metadata:
 
 - :class:`DryerParameters` -- constants of equations (4)-(16) of the paper;
-- :class:`OperatingPoint` -- nominal inputs, disturbances and set point.
+- :class:`OperatingPoint` -- nominal inputs, disturbances and set point;
+- :class:`StictionParameters` -- the controller's belief about its flaps:
+  the band f_s of model (1).  This is the one home of f_s on the
+  controller's side: ``fit`` and ``stiction`` write it, every flap link
+  reads it, ``loop --set f_s=...`` overrides it.  The plant's true f_s is
+  a plant parameter (data/parameters/plant.toml), never read from here.
 
 Every name is unique across the groups, so ``--set NAME=VALUE`` on the
 command line and :func:`with_overrides` need no section prefix.  The nominal
@@ -78,25 +83,37 @@ class OperatingPoint:
 
 
 @dataclass(frozen=True)
+class StictionParameters:
+    """What the controller assumes about its flaps' stiction, model (1)."""
+
+    f_s: float = field(metadata={
+        "units": "%", "kind": "nonneg",
+        "doc": "stiction band of model (1): a flap moves only when the command leaves its "
+               "position by more than f_s"})
+
+
+@dataclass(frozen=True)
 class Parameters:
-    """The whole parameter set: model constants and the operating point."""
+    """The whole parameter set: model constants, the operating point and f_s."""
 
     dryer: DryerParameters
     operating: OperatingPoint
+    stiction: StictionParameters = StictionParameters(f_s=0.5)
 
     def get(self, name: str) -> float:
         """Value of the parameter ``name`` in whichever group holds it."""
         return getattr(self._group_of(name), name)
 
     def _group_of(self, name: str):
-        for group in (self.dryer, self.operating):
+        for group in (self.dryer, self.operating, self.stiction):
             if name in field_names(type(group)):
                 return group
         raise ParameterError(
             f"unknown parameter {name!r}; known: {', '.join(parameter_names())}")
 
 
-_GROUPS = {"dryer": DryerParameters, "operating": OperatingPoint}
+_GROUPS = {"dryer": DryerParameters, "operating": OperatingPoint,
+           "stiction": StictionParameters}
 
 
 def field_names(cls) -> list[str]:
@@ -198,9 +215,8 @@ def load_parameters(path: str | Path | None = None) -> Parameters:
                 raise ParameterError(f"{path}: unknown table [{key}]")
         data = {g: {**nominal.get(g, {}), **data.get(g, {})} for g in _GROUPS}
     src = str(path or nominal_path())
-    return Parameters(dryer=build_group(DryerParameters, data.get("dryer", {}), src, "dryer"),
-                      operating=build_group(OperatingPoint, data.get("operating", {}), src,
-                                            "operating"))
+    return Parameters(**{g: build_group(cls, data.get(g, {}), src, g)
+                         for g, cls in _GROUPS.items()})
 
 
 def read_toml(path: Path, error=None, what: str = "parameter file") -> dict:
@@ -226,15 +242,12 @@ def with_overrides(params: Parameters, overrides: dict[str, float]) -> Parameter
     ParameterError
         For an unknown name or a value that is not a (valid) number.
     """
-    dryer, operating = params.dryer, params.operating
+    groups = {g: getattr(params, g) for g in _GROUPS}
     for name, value in overrides.items():
-        group = params._group_of(name)
-        v = check_value(type(group), name, value)
-        if group is params.dryer:
-            dryer = dataclasses.replace(dryer, **{name: v})
-        else:
-            operating = dataclasses.replace(operating, **{name: v})
-    return Parameters(dryer=dryer, operating=operating)
+        g = next(g for g, cls in _GROUPS.items() if name in field_names(cls)) \
+            if name in parameter_names() else params._group_of(name)
+        groups[g] = dataclasses.replace(groups[g], **{name: check_value(_GROUPS[g], name, value)})
+    return Parameters(**groups)
 
 
 def parse_assignment(text: str, option: str = "--set") -> tuple[str, float]:

@@ -43,7 +43,7 @@ def to_dict(result: FitResult, cfg: FitConfig) -> dict:
         ci = result.ci95.get(name)
         params[name] = {"value": value, "std": _finite(std),
                         "ci95": [_finite(c) for c in ci] if ci is not None else None,
-                        "units": parameter_units(name) if name != "f_s" else "%"}
+                        "units": parameter_units(name)}
     sig = dict(cfg.sigma)
     return {
         "parameters": params,
@@ -103,10 +103,11 @@ def table(result: FitResult) -> str:
 def write_params_toml(result: FitResult, path: str | Path, source: str = "") -> None:
     """Write the estimated values as a parameter TOML that ``load_parameters`` reads.
 
-    Only model parameters are written (f_s belongs to the actuators, it is
-    in FIT.json); missing values are taken from the nominal file when loaded.
+    Every estimated value is written, f_s (when estimated) into the
+    ``[stiction]`` table that the controller's flap links read; missing
+    values are taken from the nominal file when loaded.
     """
-    values = {k: v for k, v in result.values.items() if k != "f_s"}
+    values = dict(result.values)
     header = (f"Fitted by `mdfpyomo fit` to {source or 'a plant log'}: "
               f"{result.n_fit} samples, {', '.join(values)} estimated.\n"
               "Values not listed here are taken from the nominal file.")
