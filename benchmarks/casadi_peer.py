@@ -362,7 +362,7 @@ class CasadiNMPC:
             shifted = np.vstack([plan[1:], xp[self._ius][None, :]])
             for j, i in enumerate(("a_c", "a_f")):
                 u0 = positions[i]
-                step = cfg.warm_start_a * cfg.f_s
+                step = cfg.warm_start_a * self.params.stiction.f_s
                 shifted[0, j] = u0 + step if u0 >= xp[self._ius][j] else u0 - step
             x0[self._iu] = np.clip(shifted, cfg.u_min, cfg.u_max)
             solver, lam = self._warm, {"lam_x0": lam_x, "lam_g0": lam_g}

@@ -33,6 +33,7 @@ from mdfpyomo import interrupt
 if __name__ == "__main__":  # python -m mdfpyomo.cli; the command starts in mdfpyomo.entry
     interrupt.install_early()  # before the imports below
 
+from mdfpyomo.loop.methods import METHODS  # noqa: E402
 from mdfpyomo.options import add_out, add_quiet, add_seed, number  # noqa: E402
 from mdfpyomo.parameters import ParameterError  # noqa: E402
 from mdfpyomo.paths import PathError, check_distinct, input_file  # noqa: E402
@@ -47,10 +48,9 @@ EPILOG = ("Run `mdfpyomo COMMAND --help` for the options of a command (table in 
 
 #: Files ``loop`` writes into its --out folder.
 LOOP_FILES = ("timeseries.csv", "metrics.json", "figure.png")
-#: ``loop --method`` (mdfpyomo.loop.runner.METHODS, kept here so that a bad
-#: command line does not wait for Pyomo; a test checks they agree).
-LOOP_METHODS = ("perfect", "nocomp", "ext-windup", "mpc-windup", "db-penalty", "mip",
-                "tanh-model")
+#: ``loop --method``: the rows of the method table (a light module: a bad
+#: command line does not wait for Pyomo).
+LOOP_METHODS = tuple(METHODS)
 
 
 class UsageError(ValueError):
@@ -188,12 +188,8 @@ def _add_fit(sub) -> None:
 def _add_loop(sub) -> None:
     p = sub.add_parser("loop", help="run MHE + NMPC in closed loop against the plant")
     p.add_argument("--method", choices=LOOP_METHODS, default="perfect",
-                   help="perfect flaps; or sticky flaps without compensation (nocomp), with the "
-                        "windup compensator (18) (ext-windup), the MPC-aware windup (19)-(21) "
-                        "(mpc-windup) or the deadband penalty (22)-(24) (db-penalty) "
-                        "(docs/compensation.md); or with model (1) in the NMPC as a MINLP "
-                        "(mip) or the smoothed model (2)-(3) as constraints (tanh-model) "
-                        "(docs/mip.md)")
+                   help="; ".join(f"{name}: {row.help}" for name, row in METHODS.items())
+                   + " (docs/compensation.md, docs/mip.md; default perfect)")
     _add_compensation_options(p)
     p.add_argument("--scenario", choices=("steps", "noise"), default="steps",
                    help="disturbance scenario of the plant (default: steps)")
@@ -242,13 +238,14 @@ def _run_loop(args) -> int:
     faults, sizes = _faults(args)
     from mdfpyomo.loop.outputs import write_run
     from mdfpyomo.loop.runner import LoopConfig, run_loop
-    from mdfpyomo.parameters import load_parameters
+    from mdfpyomo.parameters import load_parameters, with_overrides
 
-    params = load_parameters(args.params)
-    comp = _compensation(args)
+    comp, controller = _compensation(args)
+    params = with_overrides(load_parameters(args.params), controller)
+    _check_tanh(args, params)
     cfg = LoopConfig(method=args.method, scenario=args.scenario, duration=args.duration,
                      seed=args.seed, progress=not args.quiet, faults=faults, fault_sizes=sizes,
-                     compensation=comp, mip=_mip_config(args), tanh=_tanh_config(args))
+                     compensation=comp, mip=_mip_config(args), tanh_tau=args.tanh_tau)
     result = run_loop(cfg, params)
     out = write_run(result, args.out, title=f"{args.method}, {args.scenario}")
     m = result.metrics
@@ -269,14 +266,28 @@ def _add_compensation_options(p) -> None:
                         "data/parameters/compensation.toml)")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                    help="override a compensation setting (repeatable): K, tau, reset_tol, mu, "
-                        "tau1, tau2, eps, origin (position|command)")
+                        "tau1, tau2, eps, origin (position|command); or f_s, the stiction "
+                        "band (%%) the controller assumes (default: the parameter file's "
+                        "[stiction] table; the plant's own is in plant.toml)")
+
+
+#: ``--set`` names that go to the controller's parameters, not to the compensation settings.
+CONTROLLER_SETTINGS = ("f_s",)
 
 
 def _compensation(args):
-    """``--compensation`` and ``--set`` -> CompensationConfig (its method is the loop's)."""
+    """``--compensation`` and ``--set`` -> (CompensationConfig, controller parameter overrides)."""
+    from mdfpyomo.parameters import parse_assignment
     from mdfpyomo.stiction.settings import load_compensation
 
-    return load_compensation(args.compensation, dict(_name_value(t) for t in args.set))
+    settings, controller = {}, {}
+    for text in args.set:
+        name, value = _name_value(text)
+        if name in CONTROLLER_SETTINGS:
+            controller.update([parse_assignment(text)])
+        else:
+            settings[name] = value
+    return load_compensation(args.compensation, settings), controller
 
 
 def _mip_config(args):
@@ -284,25 +295,26 @@ def _mip_config(args):
     if not args.mip_time_limit > 0:
         raise UsageError(f"--mip-time-limit must be positive, got {args.mip_time_limit:g}")
     from mdfpyomo.control.mip_nmpc import MIPConfig
-    from mdfpyomo.stiction.mip import StickSlipConfig
 
     formulation = args.mip_formulation or ("miqp" if args.solver == "gurobi" else "minlp")
     try:
         return MIPConfig(solver=args.solver, formulation=formulation,
                          time_limit=args.mip_time_limit, miqp_form=args.miqp_form,
-                         record=args.mip_record,
-                         stick=StickSlipConfig(transformation=args.mip_transformation))
+                         record=args.mip_record, transformation=args.mip_transformation)
     except ValueError as exc:
         raise UsageError(f"--solver {args.solver} --mip-formulation {formulation}: {exc}") from None
 
 
-def _tanh_config(args):
-    """``--tanh-tau`` -> TanhModelConfig."""
+def _check_tanh(args, params) -> None:
+    """``--tanh-tau`` against the controller's f_s: a one-line error if (3) is too sharp."""
     if not args.tanh_tau > 0:
         raise UsageError(f"--tanh-tau must be positive, got {args.tanh_tau:g}")
     from mdfpyomo.stiction.tanh_model import TanhModelConfig
 
-    return TanhModelConfig(tau=args.tanh_tau)
+    try:
+        TanhModelConfig(f_s=params.stiction.f_s, tau=args.tanh_tau)
+    except ValueError as exc:
+        raise UsageError(f"--tanh-tau {args.tanh_tau:g}: {exc}") from None
 
 
 def _faults(args):
@@ -364,7 +376,7 @@ def _run_study(args) -> int:
         raise UsageError(f"--seeds must be at least 1, got {args.seeds}")
     if args.workers is not None and args.workers < 0:
         raise UsageError(f"--workers must be 0 or more, got {args.workers}")
-    comp = _compensation(args)
+    comp, controller = _compensation(args)
     from mdfpyomo.loop.tables import run_table
     from mdfpyomo.parameters import DATA_DIR
 
@@ -378,7 +390,7 @@ def _run_study(args) -> int:
         raise UsageError(f"--methods: {exc}") from None
     s = run_table(args.table, args.out, params, comp, seeds=args.seeds, duration=args.duration,
                   workers=args.workers, scheduler=args.scheduler, methods=methods,
-                  progress=lambda line: print(line, flush=True))
+                  progress=lambda line: print(line, flush=True), controller=controller)
     print(Path(args.out, "table.md").read_text())
     gap = ", gap.png" if Path(args.out, "gap.png").exists() and s["seeds"] > 1 else ""
     print(f"wrote {args.out}/table.csv, table.md, figure.png{gap}, study.json; wall time "

@@ -10,13 +10,15 @@ import pytest
 from pyomo.environ import value as pyo_value
 
 from mdfpyomo.cli import LOOP_METHODS, main
+from mdfpyomo.control.links import DeadbandPenalty
 from mdfpyomo.control.nmpc import NMPC, NMPCConfig
-from mdfpyomo.loop.runner import METHODS, LoopConfig, LoopResult, run_loop
+from mdfpyomo.loop.methods import METHODS
+from mdfpyomo.loop.runner import LoopConfig, LoopResult, run_loop
 from mdfpyomo.loop.tables import (gap_share, gap_summary, paired_ise, run_table, table_frame,
                                   write_tables)
 from mdfpyomo.parameters import load_parameters, nominal_path
 from mdfpyomo.stiction.deadband import DeadbandConfig, deadband_L
-from mdfpyomo.stiction.settings import CompensationConfig, load_compensation
+from mdfpyomo.stiction.settings import load_compensation
 from mdfpyomo.stiction.windup import WindupConfig, chi_value, windup_update
 
 P = load_parameters()
@@ -59,8 +61,7 @@ def test_db_penalty_loop_runs_without_a_compensator():
 
 def test_db_penalty_first_move_is_measured_from_the_flap_position():
     """du(0) of (23) = u(0) - a(t0) (footnote to (1)); later moves u(k) - u(k-1)."""
-    cfg = NMPCConfig(compensation=CompensationConfig(method="db-penalty"))
-    m = NMPC(P, cfg).m
+    m = NMPC(P, NMPCConfig(), link=DeadbandPenalty()).m
     t0 = m.time.first()
     # the flap stuck at 20 after a command of 20.4; the NMPC now plans 20.6, 20.7
     m.dryer.a_c[t0].set_value(20.0)

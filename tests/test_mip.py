@@ -77,7 +77,7 @@ def test_big_m_values_follow_from_the_bounds():
     assert ms[m.b.up["a", 1].slip_eqn][0] == pytest.approx(-100.501)
     assert ms[m.b.down["a", 0].follow_eqn] == pytest.approx((-100.0, 100.0))
     with pytest.raises(ValueError, match="transformation"):
-        StickSlipConfig(transformation="cuts")
+        StickSlipConfig(f_s=0.5, transformation="cuts")
 
 
 # --------------------------------------------------------------- the MIP NMPC
@@ -182,13 +182,13 @@ def test_tanh_model_approaches_model_1_for_a_sharp_tau():
         else:
             assert max(abs(g - p) for g, p in zip(got, _plant(cmds))) > 0.05
     with pytest.raises(ValueError, match="too sharp"):
-        TanhModelConfig(tau=100.0)
+        TanhModelConfig(f_s=0.5, tau=100.0)
 
 
 def test_a_stuck_first_move_is_kept_inside_the_band():
     from mdfpyomo.stiction.mip import inside_band
 
-    cfg = StickSlipConfig()  # f_s 0.5, eps 1e-3
+    cfg = StickSlipConfig(f_s=0.5)  # eps 1e-3
     got = inside_band({"a_c": 30.5000009, "a_f": 19.4999991, "x": 41.2},
                       {"a_c": 30.0, "a_f": 20.0, "x": 40.0},
                       {"a_c": True, "a_f": True, "x": False}, cfg)

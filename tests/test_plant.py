@@ -397,7 +397,7 @@ def test_rest_flaps_put_the_plant_at_rest_at_the_set_point():
     c = NMPCConfig()
     plant = Plant(P, actuator="perfect", op=OP)
     d = {"T_hot": OP.T_hot + 15.0}
-    a_c, a_f = plant.rest_flaps(13.0, c.T_in_ref, c.sum_ref, c.w_Tref, c.w_sum, d)
+    a_c, a_f = plant.rest_flaps(c.rest_target(13.0), d)
     y0 = plant.initialise(a_c, a_f, d)
     # rest_flaps stops within 1e-3 points of X_f (its miss check)
     assert y0["X_f"] == pytest.approx(13.0, abs=1e-3)
@@ -415,7 +415,7 @@ def test_rest_flaps_put_the_plant_at_rest_at_the_set_point():
                     a_c - 3.0, a_c + 3.0, xtol=1e-6)
         assert cost(ac, a_f + da_f) > best
     with pytest.raises(ValueError, match="no flap pair"):
-        plant.rest_flaps(1.0, c.T_in_ref, c.sum_ref, c.w_Tref, c.w_sum, d)
+        plant.rest_flaps(c.rest_target(1.0), d)
 
 
 def test_nominal_point_is_the_regulariser_target():

@@ -1,7 +1,8 @@
 """Problem (17) with the exact stick-slip model (1): a MINLP, solved by SCIP or MindtPy.
 
 The same problem (17) as :class:`mdfpyomo.control.nmpc.NMPC` (built by its
-``_build``, not copied); only the applied link differs.  The dryer's flap
+``_build``, not copied) with the flap link
+:class:`~mdfpyomo.control.links.StickSlip`; only the solve differs.  The dryer's flap
 position during sample k is u_a(min(k, H_c)) of the disjunctions of
 :mod:`mdfpyomo.stiction.mip`, with the commands u(0..H_c-1) and, as move
 H_c, the steady-state input u_s (the plan's commands are u_s from then on),
@@ -36,13 +37,13 @@ Solvers (``MIPConfig.solver``):
     No MIP solver: the pattern NLP below alone (a heuristic, no bound).
 
 An incumbent every step (the "pattern NLP"), before the MIP solver runs,
-both on :class:`~mdfpyomo.control.kept_nlp.KeptNLP` s solved by cyipopt
+both on :class:`~mdfpyomo.kept_nlp.KeptNLP` s solved by cyipopt
 (the binaries relaxed to [0, 1], PyNumero takes no discrete variables):
 
 1. the continuous relaxation (binaries free in [0, 1]).  Its big-M
    relaxation barely ties u_a to u, so its positions u_a(0..H_c) are the
    ones the dryer "wants"; they are played as commands through model (1)
-   (the plant's :class:`~mdfpyomo.plant.actuators.Sticky`) from the
+   (:func:`mdfpyomo.stiction.law.play_stick_slip`) from the
    measured position, which says for each move whether it sticks, slips
    up or down: a choice of the binaries, with u = those commands as start;
 2. the NLP with the binaries fixed to that choice (held by equal bounds).
@@ -72,13 +73,14 @@ import pyomo.environ as pyo
 from pyomo.core.expr.numeric_expr import UnaryFunctionExpression
 from pyomo.core.expr.visitor import ExpressionReplacementVisitor
 
-from mdfpyomo.control.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
+from mdfpyomo.control.links import FlapLink, StickSlip
 from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, NMPCResult, no_target
 from mdfpyomo.control.scip import Scip
-from mdfpyomo.model.dryer import DISTURBANCES, DryerConfig
+from mdfpyomo.kept_nlp import KeptNLP, SolveStats
+from mdfpyomo.model.dryer import DryerConfig
 from mdfpyomo.parameters import Parameters
-from mdfpyomo.stiction.mip import (DISJUNCTS, StickSlipConfig, binaries, build_stick_slip,
-                                   inside_band, play_stick_slip, stuck_first, transform)
+from mdfpyomo.stiction.mip import (DISJUNCTS, TRANSFORMATIONS, binaries, inside_band,
+                                   play_stick_slip, stuck_first, transform)
 
 log = logging.getLogger("mdfpyomo.control.mip")
 
@@ -114,7 +116,8 @@ class MIPConfig:
         the same problem, each solver's faster form, docs/mip.md).
     rel_gap : (miqp) relative optimality gap at which the solver stops.
     pattern_nlp : run the pattern NLP (the incumbent) before the solver.
-    stick : model (1) in the problem (f_s, bounds, bigm or hull).
+    transformation : how model (1)'s disjunctions become a MI(N)LP,
+        ``bigm`` or ``hull`` (its band f_s is the controller's parameter).
     scip : extra SCIP parameters.
     mindtpy : extra MindtPy options.
     """
@@ -128,7 +131,7 @@ class MIPConfig:
     miqp_form: str = "auto"
     rel_gap: float = 1e-3
     pattern_nlp: bool = True
-    stick: StickSlipConfig = StickSlipConfig()
+    transformation: str = "bigm"
     scip: dict = field(default_factory=dict)
     mindtpy: dict = field(default_factory=dict)
 
@@ -148,6 +151,9 @@ class MIPConfig:
                              f"formulation; use {', '.join(FORMULATION_SOLVERS[self.formulation])}")
         if not self.time_limit > 0:
             raise ValueError(f"the MIP time limit must be > 0 s, got {self.time_limit:g}")
+        if self.transformation not in TRANSFORMATIONS:
+            raise ValueError(f"unknown transformation {self.transformation!r}; use "
+                             f"{', '.join(TRANSFORMATIONS)}")
 
 
 @dataclass(frozen=True)
@@ -185,62 +191,50 @@ class MIPNMPC(NMPC):
     """
 
     def __init__(self, params: Parameters, cfg: NMPCConfig = NMPCConfig(),
-                 dryer_cfg: DryerConfig = DryerConfig(), mip: MIPConfig = MIPConfig()):
-        self.params, self.cfg, self.dryer_cfg, self.mip = params, cfg, dryer_cfg, mip
-        self.m = self._build()
-        transform(self.m, self.m.stick, mip.stick)
-        if mip.solver == "scip":
+                 dryer_cfg: DryerConfig = DryerConfig(), mip: MIPConfig = MIPConfig(),
+                 link: FlapLink | None = None):
+        self.mip = mip
+        super().__init__(params, cfg, dryer_cfg,
+                         link or StickSlip(transformation=mip.transformation))
+        self.stick = self.link.config()
+        self._have_solution = False
+
+    def _compile(self) -> None:
+        """Transform model (1), then keep two NLPs: the pattern NLP and the relaxation."""
+        transform(self.m, self.m.stick, self.link.config())
+        if self.mip.solver == "scip":
             atan_as_variables(self.m)
         self._binaries = binaries(self.m.stick)
         self._parameters = self._parameter_vars()
         ys = [y for trio in self._binaries.values() for y in trio]
         for y in ys:
             y.domain = pyo.UnitInterval  # PyNumero takes no discrete variables
-        options = {**cfg.ipopt, "max_cpu_time": mip.time_limit}
+        options = {**self.cfg.ipopt, "max_cpu_time": self.mip.time_limit}
         self.relaxed = KeptNLP(self.m, self._parameters, options=options)
         self.kept = KeptNLP(self.m, self._parameters + ys, options=options)
         for y in ys:
             y.domain = pyo.Binary
         for v in self._parameters:
-            v.fix()  # for the MIP solvers; the kept NLP holds them by its bounds
-        m, d = self.m, self.m.dryer
-        t0 = m.time.first()
-        self._hist_times = [t for t in m.time if t < t0 + d.t_d - 1e-6]
-        self._shift = time_shift_map(self.kept, m.time,
-                                     time_indexed_vars(d, m.time) + [m.s_lo, m.s_hi])
+            v.fix()  # for the MIP solvers; the kept NLPs hold them by their bounds
+        self._index_maps()
+        self._param_idx = self.kept.primal_indices(self._parameters)
         self._held = self.kept.primal_indices(self._parameters + ys)
-        self._initialised = False
-        self._last_plan = None
-        self._have_solution = False
-
-    # ------------------------------------------------------------------ build
-    def _applied(self, m, i, k):
-        """The position u_a(min(k, H_c)) of model (1)."""
-        return modelled_position(m, self.cfg.H_c, i, k, build_stick_slip, self.mip.stick)
 
     # ------------------------------------------------------------------ solve
     def solve(self, state: dict, X_history: np.ndarray, positions: dict, u_prev: dict,
               disturbances: dict, estimates: dict, X_fR: float) -> MIPResult:
         """One execution; the arguments are those of :meth:`NMPC.solve`."""
         t_start = time.perf_counter()
-        m, d = self.m, self.m.dryer
+        m = self.m
         if not self._initialised:
             self.initialise(positions, disturbances, estimates)
             self._start_positions(positions)
-        t0 = m.time.first()
-        d.T_t[t0].fix(state["T_t"])
-        d.X_f[t0].fix(state["X_f"])
-        for i in FLAPS:
-            getattr(d, i)[t0].fix(positions[i])
-            m.u_prev[i].fix(u_prev[i])
-        m.X_fR.fix(X_fR)
-        for name in ("K_f", "K_T", "gamma1"):
-            getattr(d, name).fix(estimates[name])
-        for t, x in zip(self._hist_times, X_history):
-            d.X_hist[t].fix(float(x))
-        # held over the horizon: the NMPC's model has one Var each, at t0
-        for name in DISTURBANCES:
-            getattr(d, name)[t0].fix(estimates["X0"] if name == "X0" else disturbances[name])
+        # the NMPC's loader writes this execution's numbers; the MIP solvers
+        # see them as fixed Vars, the kept NLPs by their bounds
+        x = self.kept.read_primals()
+        self._load_numbers(x, state, X_history, positions, u_prev, disturbances, estimates, X_fR)
+        for v, val in zip(self._parameters, x[self._param_idx]):
+            v.fix(float(val))
         pattern = self._pattern_nlp() if self.mip.pattern_nlp else None
         pattern_s = time.perf_counter() - t_start
         left = max(self.mip.min_solver_s, self.mip.time_limit - pattern_s)
@@ -262,7 +256,7 @@ class MIPNMPC(NMPC):
             target = self._solution_target()
             self._have_solution = True
             first = inside_band({i: target["plan"][0, j] for j, i in enumerate(FLAPS)},
-                                positions, stuck_first(m.stick), self.mip.stick)
+                                positions, stuck_first(m.stick), self.stick)
             target["plan"][0] = [first[i] for i in FLAPS]  # also the plan kept for a fallback
             return MIPResult(u={i: float(target["plan"][0, j]) for j, i in enumerate(FLAPS)},
                              stats=stats, success=True, fallback="none", source=source, **extra,
@@ -313,7 +307,7 @@ class MIPNMPC(NMPC):
 
     def _sticky_choice(self) -> dict:
         """Binaries of model (1) played forward on the relaxation's positions u_a(0..H_c)."""
-        m, H_c, st = self.m, self.cfg.H_c, self.mip.stick
+        m, H_c, st = self.m, self.cfg.H_c, self.stick
         choice = {}
         for i in FLAPS:
             # moves 0..H_c-1 are commands within the NMPC's flap limits
@@ -375,23 +369,6 @@ class MIPNMPC(NMPC):
         return str(tc), ub if found else math.nan, res.problem.lower_bound, found
 
 
-def modelled_position(m, H_c: int, i: str, k: int, build, cfg):
-    """u_a(min(k, H_c)) of an actuator model in block ``m.stick``, built on the first call.
-
-    ``build(b, flaps, n_moves, command, start, cfg)`` adds the model's
-    positions ``b.u_a[i, k]`` for the commands u(0..H_c-1) and u_s as move
-    H_c, from the measured position at t0.  Called by an NMPC's
-    ``_applied`` from inside :meth:`NMPC._build`, once m.u and m.ss exist.
-    """
-    if not hasattr(m, "stick"):
-        t0 = m.time.first()
-        m.stick = pyo.Block(doc="actuator model: the positions reaching the dryer")
-        build(m.stick, FLAPS, H_c + 1,
-              command=lambda i, k: m.u[i, k] if k < H_c else getattr(m.ss, i)[0],
-              start=lambda i: getattr(m.dryer, i)[t0], cfg=cfg)
-    return m.stick.u_a[i, min(k, H_c)]
-
-
 def relative_gap(incumbent: float, bound: float) -> float:
     """|incumbent - bound| / |incumbent| (NaN without a finite bound)."""
     if not math.isfinite(bound):
@@ -405,7 +382,7 @@ def mip_summary(ts, mip: MIPConfig) -> dict:
     finite = gaps[np.isfinite(gaps)]
     return {
         "solver": mip.solver, "formulation": mip.formulation, "time_limit_s": mip.time_limit,
-        "transformation": mip.stick.transformation,
+        "transformation": mip.transformation,
         "steps": int(len(ts)),
         "time_limit_hits": int(ts["mip_time_limit_hit"].astype(bool).sum()),
         "statuses": {str(k): int(v) for k, v in ts["mip_status"].value_counts().items()},

@@ -77,10 +77,11 @@ import pyomo.environ as pyo
 from pyomo.environ import units as u
 from scipy.sparse.linalg import splu
 
-from mdfpyomo.control.kept_nlp import SolveStats
+from mdfpyomo.control.links import Direct, FlapLink
 from mdfpyomo.control.mip_nmpc import MIPConfig, MIPResult, relative_gap
 from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, no_target
 from mdfpyomo.control.scip import Scip
+from mdfpyomo.kept_nlp import SolveStats
 from mdfpyomo.model.dryer import DryerConfig
 from mdfpyomo.parameters import Parameters
 from mdfpyomo.stiction.mip import (DISJUNCTS, StickSlipConfig, build_stick_slip, inside_band,
@@ -157,8 +158,7 @@ def z_index(j: int, k: int) -> int:
 COST_FORMS = ("epigraph", "objective")
 
 
-def build_miqp(p: CondensedMIQP, stick: StickSlipConfig = StickSlipConfig(),
-               form: str = "epigraph"):
+def build_miqp(p: CondensedMIQP, stick: StickSlipConfig, form: str = "epigraph"):
     """The MIQP of ``p`` as a Pyomo model (model (1) transformed by ``stick``'s option).
 
     ``form``: ``epigraph`` bounds each square of the cost by its own variable
@@ -330,9 +330,12 @@ class MIQPNMPC(NMPC):
 
     Parameters
     ----------
-    params, cfg, dryer_cfg : as :class:`NMPC` (its compensation must be none).
+    params, cfg, dryer_cfg : as :class:`NMPC`; the linearised NLP is
+        problem (17) with the direct link, model (1) (band
+        ``params.stiction.f_s``) enters the MIQP.
     mip : solver (``gurobi`` or ``scip``), time limit and model (1) options;
         ``formulation`` must be ``miqp``.
+    link : must be :class:`~mdfpyomo.control.links.Direct` (or None).
     newton_tol : residual of the dryer's equalities that ends Newton's method.
     newton_max_iter : its largest number of iterations.
     """
@@ -340,15 +343,17 @@ class MIQPNMPC(NMPC):
     def __init__(self, params: Parameters, cfg: NMPCConfig = NMPCConfig(),
                  dryer_cfg: DryerConfig = DryerConfig(),
                  mip: MIPConfig = MIPConfig(solver="gurobi", formulation="miqp"),
-                 newton_tol: float = 1e-8, newton_max_iter: int = 10):
+                 newton_tol: float = 1e-8, newton_max_iter: int = 10,
+                 link: FlapLink | None = None):
         if mip.formulation != "miqp":
             raise ValueError(f"MIQPNMPC solves the miqp formulation, not {mip.formulation}")
-        if cfg.compensation.method != "none":
+        if link is not None and type(link) is not Direct:
             raise ValueError("MIQPNMPC has model (1) in place of a compensation; "
-                             f"got {cfg.compensation.method}")
+                             f"got the link {link.name}")
         self.mip = mip
         self.newton_tol, self.newton_max_iter = newton_tol, newton_max_iter
-        super().__init__(params, cfg, dryer_cfg)
+        super().__init__(params, cfg, dryer_cfg, link)
+        self.stick = StickSlipConfig(f_s=self.f_s, transformation=mip.transformation)
         self._setup_linearisation()
         self._plan = None        # {"u_a": (H_c+1, 2), "u_s": (2,), "u": (H_c, 2)} applied
         self.last_problem = None  # the CondensedMIQP of the last execution
@@ -429,8 +434,8 @@ class MIQPNMPC(NMPC):
             p.to_json(Path(self.mip.record) / f"step{self._step:04d}.json")
         self._step += 1
         linearise_s = time.perf_counter() - t_start
-        q = build_miqp(p, self.mip.stick, form=self.form)
-        set_start(q, *self._start_plan(u_prev, positions), self.mip.stick)
+        q = build_miqp(p, self.stick, form=self.form)
+        set_start(q, *self._start_plan(u_prev, positions), self.stick)
         # the solver gets what is left of the step, less a reserve for loading
         # its answer and for the MHE of the next sample
         left = max(self.mip.min_solver_s,
@@ -457,7 +462,7 @@ class MIQPNMPC(NMPC):
         ua = np.array([[q.stick.u_a[i, k].value for i in FLAPS] for k in range(H_c + 1)])
         plan = np.array([[q.u[i, k].value for i in FLAPS] for k in range(H_c)])
         first = inside_band({i: plan[0, j] for j, i in enumerate(FLAPS)}, positions,
-                            stuck_first(q.stick), self.mip.stick)
+                            stuck_first(q.stick), self.stick)
         plan[0] = [first[i] for i in FLAPS]
         u_s = np.array([q.u_s[i].value for i in FLAPS])
         self._plan = {"u_a": ua, "u_s": u_s, "u": plan}

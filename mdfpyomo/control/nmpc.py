@@ -29,16 +29,20 @@ Problem (17), with sample points t_j = t0 + 5 j, moves k = 0..H_c-1::
   stops the flaps drifting open along the flat part of (13) when T_in_ref
   cannot be reached.  The same for every compared method.
 - The dryer's flap Vars ``a_c[t]``, ``a_f[t]`` are the positions that reach
-  the plant, linked to the decisions by ``applied_eqn``.  The compensation
-  of ``NMPCConfig.compensation`` (:mod:`mdfpyomo.stiction`) changes that
-  link (``mpc-windup``: chi of (19)-(20) in :meth:`NMPC._applied`, with
-  u_0, chi_0 held like the other changing numbers and updated by (21)
-  after each execution) or adds a cost (``db-penalty``: J_p of (22)-(23)
-  in :meth:`NMPC._extra_costs`); ``none`` is problem (17) as above.
-  Once the problem is built, the applied expression is substituted for the
-  flap Vars everywhere and ``applied_eqn`` is deactivated
-  (:func:`mdfpyomo.model.elimination.substitute`): the same problem with
-  240 variables and equations fewer; those Vars keep stale values.
+  the plant, linked to the decisions by ``applied_eqn``.  The link is a
+  :class:`mdfpyomo.control.links.FlapLink` given to the NMPC: ``Direct``
+  is problem (17) as above; ``MPCWindup`` puts chi of (19)-(20) on the
+  first move and holds u_0, chi_0, eta like the other changing numbers,
+  updated by (21) after each execution; ``DeadbandPenalty`` adds J_p of
+  (22)-(23) to the cost; ``StickSlip`` and ``Tanh`` put an actuator model
+  between the commands and the positions.  The NMPC itself holds no
+  method names.  Once the problem is built, the applied expression is
+  substituted for the flap Vars everywhere and ``applied_eqn`` is
+  deactivated (:func:`mdfpyomo.model.elimination.substitute`): the same
+  problem with 240 variables and equations fewer; those Vars keep stale
+  values.
+- f_s (the warm start (26) and every link) is the controller's
+  ``Parameters.stiction.f_s``.
 - Measured disturbances and the estimates (X0, gamma1, K_f, K_T) are held
   at their current values over the horizon and in the steady state: the
   disturbance Vars at t0 are substituted for those at t > t0 (which keep
@@ -58,18 +62,16 @@ import numpy as np
 import pyomo.environ as pyo
 from pyomo.environ import units as u
 
-from mdfpyomo.control.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
+from mdfpyomo.control.links import FLAPS, Direct, FlapLink
+from mdfpyomo.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
 from mdfpyomo.model.discretization import discretize, make_horizon, sample_index, sample_points
 from mdfpyomo.model.dryer import DISTURBANCES, DryerConfig, build_dryer
 from mdfpyomo.model.elimination import substitute
 from mdfpyomo.model.initialization import apply_values
 from mdfpyomo.model.steady_state import build_steady_state, solve_steady_state, steady_values
 from mdfpyomo.parameters import Parameters, with_overrides
-from mdfpyomo.stiction.deadband import build_deadband_penalty
-from mdfpyomo.stiction.settings import CompensationConfig
-from mdfpyomo.stiction.windup import build_mpc_windup, chi_value, eta_value, windup_update
+from mdfpyomo.targets import RestTarget
 
-FLAPS = ("a_c", "a_f")
 #: Parameters the MHE estimates and the NMPC takes as given.
 ESTIMATED = ("X0", "gamma1", "K_f", "K_T")
 
@@ -100,13 +102,10 @@ class NMPCConfig:
     T_in_min, T_in_max : T_in limits, degC.
     u_min, u_max : flap limits, %.
     du_max : largest move per sample, %.
-    warm_start_a : the factor a of the warm start (26) (a > 2).
-    f_s : stiction band used by the warm start (26), %.
+    warm_start_a : the factor a of the warm start (26) (a > 2); its band
+        f_s is the controller's (``Parameters.stiction.f_s``).
     max_cpu_time : Ipopt's limit per solve, s (the deadline).
     ipopt : extra Ipopt options.
-    compensation : the stiction compensation inside the NMPC (none,
-        mpc-windup or db-penalty) and its settings; ``f_s`` above is the
-        band it assumes.
     """
 
     H: int = 60
@@ -126,12 +125,15 @@ class NMPCConfig:
     u_max: float = 100.0
     du_max: float = 5.0
     warm_start_a: float = 2.5
-    f_s: float = 0.5
     max_cpu_time: float = 4.0
     ipopt: dict = field(default_factory=lambda: {
         "tol": 1e-6, "acceptable_tol": 1e-4, "max_iter": 200, "print_level": 0,
         "mu_strategy": "adaptive", "sb": "yes"})
-    compensation: CompensationConfig = field(default_factory=CompensationConfig)
+
+    def rest_target(self, X_f: float) -> RestTarget:
+        """The resting point this controller's regulariser picks at set point ``X_f`` (%)."""
+        return RestTarget(X_f=X_f, T_in_ref=self.T_in_ref, sum_ref=self.sum_ref,
+                          w_T=self.w_Tref, w_sum=self.w_sum)
 
 
 @dataclass(frozen=True)
@@ -148,7 +150,7 @@ class NMPCResult:
     decision: dict | None = None  # u(0) before a compensation (== u without one), %
 
     def __post_init__(self):
-        # a controller without a compensation (and its subclasses) sends its decision
+        # a controller whose link sends its decision as it is
         if self.decision is None:
             object.__setattr__(self, "decision", dict(self.u))
 
@@ -158,23 +160,31 @@ class NMPC:
 
     Parameters
     ----------
-    params : parameter set of the model (the fitted one, usually).
+    params : parameter set of the model (the fitted one, usually); its
+        ``stiction.f_s`` is the band the warm start and the link assume.
     cfg : horizons and weights.
     dryer_cfg : dryer block options.
+    link : how the decisions reach the flaps (:mod:`mdfpyomo.control.links`);
+        default :class:`~mdfpyomo.control.links.Direct`, problem (17).
     """
 
     def __init__(self, params: Parameters, cfg: NMPCConfig = NMPCConfig(),
-                 dryer_cfg: DryerConfig = DryerConfig()):
+                 dryer_cfg: DryerConfig = DryerConfig(), link: FlapLink | None = None):
         self.params = params
         self.cfg = cfg
         self.dryer_cfg = dryer_cfg
+        self.f_s = params.stiction.f_s
+        self.link = (link or Direct()).bind(self.f_s, cfg.H_c, cfg.u_min, cfg.u_max)
         self.m = self._build()
-        self.kept = KeptNLP(self.m, self._parameter_vars(),
-                            options={**cfg.ipopt, "max_cpu_time": cfg.max_cpu_time})
-        self._index_maps()
+        self._compile()
         self._initialised = False
         self._last_plan = None
-        self._windup_state = None  # {"u0": {flap: %}, "chi0": {flap: %}} of (21)
+
+    def _compile(self) -> None:
+        """The kept NLP of the built model and the positions of its numbers."""
+        self.kept = KeptNLP(self.m, self._parameter_vars(),
+                            options={**self.cfg.ipopt, "max_cpu_time": self.cfg.max_cpu_time})
+        self._index_maps()
 
     # ------------------------------------------------------------------ build
     def _build(self):
@@ -195,9 +205,8 @@ class NMPC:
                            doc="the last move u(0) (before any compensation), %")
         m.X_fR = pyo.Var(units=u.percent, initialize=self.params.operating.X_fR,
                          doc="set point of X_f, %")
-        m.comp = pyo.Block(doc="stiction compensation (mdfpyomo.stiction)")
-        if self._method == "mpc-windup":
-            build_mpc_windup(m.comp, m.flaps, m.moves, m.u, cfg.f_s, cfg.compensation.windup)
+        m.comp = pyo.Block(doc="what the flap link adds (mdfpyomo.control.links)")
+        self.link.build(m)
         for i in FLAPS:
             getattr(ss, i)[0].unfix()
             getattr(ss, i)[0].setlb(cfg.u_min)
@@ -221,7 +230,7 @@ class NMPC:
                 getattr(d, i)[t].unfix()
 
         def applied(m, i, t):
-            return getattr(m.dryer, i)[t] == self._applied(m, i, sample_index(m.time, t))
+            return getattr(m.dryer, i)[t] == self.link.applied(m, i, sample_index(m.time, t))
         m.applied_eqn = pyo.Constraint(m.flaps, later, rule=applied,
                                        doc="position reaching the plant = decision")
 
@@ -254,7 +263,7 @@ class NMPC:
         m.cost_reg = pyo.Expression(expr=cfg.w_Tref * (ss.T_in[0] - cfg.T_in_ref * deg) ** 2
                                     + cfg.w_sum * (ss.a_c[0] + ss.a_f[0] - cfg.sum_ref) ** 2)
         m.cost_soft = pyo.Expression(expr=cfg.w_soft * sum(m.s_lo[t] + m.s_hi[t] for t in pts))
-        extra = self._extra_costs(m)
+        extra = self.link.cost(m, m.du)
         m.obj = pyo.Objective(expr=m.cost_track + m.cost_du + m.cost_offset + m.cost_reg
                               + m.cost_soft + extra)
         # the positions are explicit in the decisions: substitute them (the
@@ -268,32 +277,6 @@ class NMPC:
                        for n in DISTURBANCES for t in later])
         return m
 
-    @property
-    def _method(self) -> str:
-        return self.cfg.compensation.method
-
-    def _applied(self, m, i, k):
-        """Expression of the position of flap ``i`` during sample ``k``: u, or chi (20)."""
-        if k >= self.cfg.H_c:
-            return getattr(m.ss, i)[0]
-        return m.comp.chi[i, k] if self._method == "mpc-windup" else m.u[i, k]
-
-    def _extra_costs(self, m):
-        """Additional cost terms of a compensation method: J_p (22) for db-penalty."""
-        if self._method != "db-penalty":
-            return 0.0
-        db = self.cfg.compensation.deadband
-        du = m.du
-        if db.origin == "position":
-            t0 = m.time.first()
-            m.comp.du_flap = pyo.Expression(
-                m.flaps, m.moves,
-                rule=lambda b, i, k: (m.u[i, 0] - getattr(m.dryer, i)[t0]) if k == 0 else m.du[i, k],
-                doc="the move the flap sees, u(k) - u_c(k-1) (footnote to (1)), %")
-            du = m.comp.du_flap
-        return build_deadband_penalty(m.comp, m.flaps, m.moves, du, self.cfg.w_u,
-                                      self.cfg.f_s, db)
-
     def _parameter_vars(self):
         """Every Var whose value the loop sets before a solve."""
         m, d = self.m, self.m.dryer
@@ -302,9 +285,7 @@ class NMPC:
                m.X_fR, d.K_f, d.K_T, d.gamma1]
         out += [d.X_hist[t] for t in m.time if t < t0 + d.t_d - 1e-6]
         out += [getattr(d, name)[t0] for name in DISTURBANCES]
-        if self._method == "mpc-windup":
-            out += [getattr(m.comp, n)[i] for n in ("u0", "chi0", "eta") for i in FLAPS]
-        return out
+        return out + self.link.held_vars(m)
 
     def _index_maps(self):
         """Precompute positions in the primal vector: parameters and the shift map."""
@@ -327,10 +308,7 @@ class NMPC:
         self._idx["X_hist"] = kept.primal_indices([d.X_hist[t] for t in self._hist_times])
         for name in DISTURBANCES:
             self._idx[name] = kept.primal_indices([getattr(d, name)[t0]])[0]
-        if self._method == "mpc-windup":
-            self._idx["u0"] = kept.primal_indices([m.comp.u0[i] for i in FLAPS])
-            self._idx["chi0"] = kept.primal_indices([m.comp.chi0[i] for i in FLAPS])
-            self._idx["eta"] = kept.primal_indices([m.comp.eta[i] for i in FLAPS])
+        self.link.index(kept, m)
         # warm start: the previous optimum one sample ahead
         self._shift = time_shift_map(kept, m.time, time_indexed_vars(d, m.time) + [m.s_lo, m.s_hi])
 
@@ -348,6 +326,7 @@ class NMPC:
             for k in m.moves:
                 m.u[i, k].set_value(positions[i])
             getattr(m.dryer, i).set_values({t: positions[i] for t in m.time})
+        self.link.initialise(m, positions)
         self._initialised = True
 
     def solve(self, state: dict, X_history: np.ndarray, positions: dict, u_prev: dict,
@@ -405,13 +384,7 @@ class NMPC:
         for name in ("q_f", "T_amb", "W_amb", "T_hot"):
             x[ix[name]] = disturbances[name]
         x[ix["X0"]] = estimates["X0"]
-        if self._method == "mpc-windup":
-            if self._windup_state is None:  # at rest: the flap at the last command
-                self._windup_state = {"u0": dict(u_prev), "chi0": dict(positions)}
-            x[ix["u0"]] = [self._windup_state["u0"][i] for i in FLAPS]
-            x[ix["chi0"]] = [self._windup_state["chi0"][i] for i in FLAPS]
-            x[ix["eta"]] = [eta_value(x[ix["u0"][j]], x[ix["chi0"][j]], self.cfg.f_s,
-                                      self.cfg.compensation.windup) for j in range(len(FLAPS))]
+        self.link.load(x, positions, u_prev)
 
     def _solution_target(self) -> dict:
         """The solved plan (kept for a later fallback) and the artificial steady state."""
@@ -429,15 +402,8 @@ class NMPC:
         return np.array([u_prev[i] for i in FLAPS]), "hold"
 
     def _send(self, decision: dict) -> dict:
-        """The command for the first move: chi (20) and the update (21), or the decision."""
-        if self._method != "mpc-windup":
-            return dict(decision)
-        wc, st, out = self.cfg.compensation.windup, self._windup_state, {}
-        for i in FLAPS:
-            chi = chi_value(decision[i], st["u0"][i], st["chi0"][i], self.cfg.f_s, wc)
-            out[i] = min(max(chi, self.cfg.u_min), self.cfg.u_max)
-            st["u0"][i], st["chi0"][i] = windup_update(out[i], st["chi0"][i], self.cfg.f_s, wc)
-        return out
+        """The command for the first move, as the link sends it."""
+        return self.link.send(decision)
 
     def history_offsets(self) -> np.ndarray:
         """Seconds before now at which :meth:`solve` wants X for ``X_history``."""
@@ -452,7 +418,7 @@ class NMPC:
         u_s_prev = x[ix["u_s"]]
         for j, i in enumerate(FLAPS):
             u0 = positions[i]
-            step = cfg.warm_start_a * cfg.f_s
+            step = cfg.warm_start_a * self.f_s
             shifted[0, j] = u0 + step if u0 >= u_s_prev[j] else u0 - step
         shifted = np.clip(shifted, cfg.u_min, cfg.u_max)
         x[ix["u"]] = shifted

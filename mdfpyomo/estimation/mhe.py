@@ -36,7 +36,7 @@ import numpy as np
 import pyomo.environ as pyo
 from pyomo.environ import units as u
 
-from mdfpyomo.control.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
+from mdfpyomo.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
 from mdfpyomo.estimation.screening import ScreenConfig, SensorScreen
 from mdfpyomo.logs import MEASUREMENT_NOISE_STD
 from mdfpyomo.model.discretization import (discretize, make_horizon, piecewise_constant_eqns,

@@ -3,7 +3,7 @@
 Used where a study or a test wants the controller's own model on the other
 side (to separate the effect of mismatch from that of stiction), and by the
 tests of the NMPC.  One 5 s sample of the collocated dryer block is kept as
-an NLP (:class:`mdfpyomo.control.kept_nlp.KeptNLP`) and re-solved every step
+an NLP (:class:`mdfpyomo.kept_nlp.KeptNLP`) and re-solved every step
 with the new inputs, the states carried over and the delay history taken
 from the past samples.
 """
@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pyomo.environ as pyo
 
-from mdfpyomo.control.kept_nlp import KeptNLP
+from mdfpyomo.kept_nlp import KeptNLP
 from mdfpyomo.model.dryer import DISTURBANCES
 from mdfpyomo.model.history import TimedValues
 from mdfpyomo.model.initialization import initialize_from_steady_state

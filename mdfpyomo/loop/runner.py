@@ -16,18 +16,11 @@ move of its previous plan (or holds the last command), a failed MHE keeps
 its previous estimates; both are logged and counted.  The time series holds
 the log schema's columns plus every controller signal and timing.
 
-Methods (docs/compensation.md): ``perfect`` (the plant's flaps are
-perfect); with the sticky flaps of model (1): ``nocomp`` (the controller
-does not know it), ``ext-windup`` (the compensator (18) between the NMPC
-and the flaps, the NMPC unaware), ``mpc-windup`` (the NMPC carries (19)-(21)
-and sends chi) and ``db-penalty`` (the NMPC's cost carries (22)-(24));
-``mip`` (the controller's problem contains model (1) as disjunctions: the
-MINLP of :mod:`mdfpyomo.control.mip_nmpc`, or with ``MIPConfig.formulation
-= "miqp"`` the linearised MIQP of :mod:`mdfpyomo.control.miqp_nmpc`;
-each step's MIP status, gap and fallback
-are columns ``mip_*`` and counted under ``mip`` in the metrics) and
-``tanh-model`` (the controller's problem contains the smoothed model
-(2)-(3) of the paper's reference [8], :mod:`mdfpyomo.control.tanh_nmpc`).
+Methods: the rows of :data:`mdfpyomo.loop.methods.METHODS` (the plant's
+actuator, the NMPC's flap link, its controller and whether the external
+windup (18) sits between them; docs/compensation.md, docs/mip.md).  A MIP
+step's status, gap and fallback are columns ``mip_*`` and counted under
+``mip`` in the metrics.
 The columns ``u_a_c``, ``u_a_f`` hold the NMPC's decision u(0); ``a_c_cmd``,
 ``a_f_cmd`` what reached the actuator (they differ for the windups).
 
@@ -41,7 +34,6 @@ empty), and the metrics count faults injected and detected by kind.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import sys
 import time
@@ -51,32 +43,21 @@ import numpy as np
 import pandas as pd
 
 from mdfpyomo import interrupt
-from mdfpyomo.control.mip_nmpc import MIPConfig, MIPNMPC, mip_summary
-from mdfpyomo.control.miqp_nmpc import MIQPNMPC
-from mdfpyomo.control.nmpc import NMPC, NMPCConfig
-from mdfpyomo.control.tanh_nmpc import TanhNMPC
+from mdfpyomo.control.mip_nmpc import MIPConfig, mip_summary
+from mdfpyomo.control.nmpc import NMPCConfig
 from mdfpyomo.estimation.mhe import MHE, MHEConfig
 from mdfpyomo.loop.faults import FAULT_SIGNALS, FaultInjector, FaultSizes, fault_summary
+from mdfpyomo.loop.methods import method
 from mdfpyomo.loop.metrics import loop_metrics
 from mdfpyomo.parameters import OperatingPoint, Parameters, load_parameters
 from mdfpyomo.plant.disturbances import scenario_table, step_times
 from mdfpyomo.plant.parameters import PlantParameters, load_plant_parameters
 from mdfpyomo.plant.simulator import Plant
 from mdfpyomo.stiction.settings import CompensationConfig
-from mdfpyomo.stiction.tanh_model import TanhModelConfig
 from mdfpyomo.stiction.windup import ExternalWindup
 
 log = logging.getLogger("mdfpyomo.loop")
 
-#: Methods of this runner and the plant actuator each one uses.
-METHODS = {"perfect": "perfect", "nocomp": "sticky", "ext-windup": "sticky",
-           "mpc-windup": "sticky", "db-penalty": "sticky", "mip": "sticky",
-           "tanh-model": "sticky"}
-#: The compensation inside the NMPC of each method (mip and tanh-model put
-#: their own stiction model in the flap link instead).
-NMPC_COMPENSATION = {"perfect": "none", "nocomp": "none", "ext-windup": "none",
-                     "mpc-windup": "mpc-windup", "db-penalty": "db-penalty",
-                     "mip": "none", "tanh-model": "none"}
 MEASURED = ("q_f", "T_amb", "W_amb", "T_hot")
 
 
@@ -86,7 +67,7 @@ class LoopConfig:
 
     Attributes
     ----------
-    method : one of :data:`METHODS`.
+    method : a row of :data:`mdfpyomo.loop.methods.METHODS`.
     scenario : ``steps`` or ``noise`` (mdfpyomo.plant.disturbances).
     duration : s; default the scenario's end (1800 s).
     seed : seed of the noise scenario and of the sensor noise; of the step
@@ -98,10 +79,13 @@ class LoopConfig:
     progress : print progress to stderr every minute of simulated time.
     faults : sensor faults (:class:`mdfpyomo.loop.faults.Fault`).
     fault_sizes : their spike and drift sizes.
-    compensation : settings of the compensators (K, tau, mu, ...); its
-        ``method`` is set from ``method`` (:data:`NMPC_COMPENSATION`).
+    compensation : settings of the compensators (K, tau, mu, ...); the
+        method's link reads those that apply to it.
     mip : solver and model (1) options of method ``mip``.
-    tanh : f_s and tau of method ``tanh-model``.
+    tanh_tau : sharpness tau of (3) for method ``tanh-model``, 1/%.
+
+    The band f_s every link assumes is the controller's parameter
+    (``Parameters.stiction.f_s``), not part of this config.
     """
 
     method: str = "perfect"
@@ -117,18 +101,12 @@ class LoopConfig:
     fault_sizes: FaultSizes = FaultSizes()
     compensation: CompensationConfig = field(default_factory=CompensationConfig)
     mip: MIPConfig = field(default_factory=MIPConfig)
-    tanh: TanhModelConfig = field(default_factory=TanhModelConfig)
+    tanh_tau: float = 20.0
 
     def __post_init__(self):
-        if self.method not in METHODS:
-            raise ValueError(f"unknown method {self.method!r}; use {', '.join(METHODS)}")
+        method(self.method)  # a ValueError naming the known methods
         if self.scenario not in ("steps", "noise"):
             raise ValueError(f"unknown scenario {self.scenario!r}; use steps or noise")
-
-    def nmpc_config(self) -> NMPCConfig:
-        """The NMPC's configuration with this method's compensation."""
-        comp = dataclasses.replace(self.compensation, method=NMPC_COMPENSATION[self.method])
-        return dataclasses.replace(self.nmpc, compensation=comp)
 
 
 @dataclass(frozen=True)
@@ -169,27 +147,20 @@ def run_loop(cfg: LoopConfig, params: Parameters,
     duration = cfg.duration or pp.scenario.t_end
     sc = scenario_table(cfg.scenario, op, pp, seed=cfg.seed, duration=duration)
     n = len(sc)
-    plant = Plant(pp, actuator=METHODS[cfg.method], noise=cfg.scenario == "noise",
+    row = method(cfg.method)
+    plant = Plant(pp, actuator=row.actuator, noise=cfg.scenario == "noise",
                   seed=cfg.seed, op=op)
     d0 = _plant_disturbances(sc.iloc[0])
     # The paper's tests start at rest at the first set point; the operating
     # point's flaps put this plant near it, not on it.  At the NMPC's
     # resting point (its regulariser's), so that the controller starts at rest too.
     nc = cfg.nmpc
-    a_c0, a_f0 = plant.rest_flaps(float(sc["X_fR"].iloc[0]), nc.T_in_ref, nc.sum_ref,
-                                  nc.w_Tref, nc.w_sum, d0)
+    a_c0, a_f0 = plant.rest_flaps(nc.rest_target(float(sc["X_fR"].iloc[0])), d0)
     y = plant.initialise(a_c0, a_f0, d0)
     t_build = time.perf_counter()
-    if cfg.method == "mip" and cfg.mip.formulation == "miqp":
-        nmpc = MIQPNMPC(params, cfg.nmpc_config(), mip=cfg.mip)
-    elif cfg.method == "mip":
-        nmpc = MIPNMPC(params, cfg.nmpc_config(), mip=cfg.mip)
-    elif cfg.method == "tanh-model":
-        nmpc = TanhNMPC(params, cfg.nmpc_config(), tanh=cfg.tanh)
-    else:
-        nmpc = NMPC(params, cfg.nmpc_config())
+    nmpc = row.controller(params, cfg, row.link(cfg))
     windup = ({i: ExternalWindup(cfg.compensation.windup, nc.u_min, nc.u_max)
-               for i in ("a_c", "a_f")} if cfg.method == "ext-windup" else None)
+               for i in ("a_c", "a_f")} if row.external_windup else None)
     mhe = MHE(params, cfg.mhe)
     build_s = time.perf_counter() - t_build
     positions = {"a_c": y["a_c_pos"], "a_f": y["a_f_pos"]}
@@ -266,7 +237,7 @@ def run_loop(cfg: LoopConfig, params: Parameters,
     # the whole run, build included: a study that reads it back still knows its cost
     metrics["run_wall_s"] = time.perf_counter() - t_build
     metrics["faults"] = fault_summary(cfg.faults, ts)
-    if cfg.method == "mip":
+    if "mip_status" in ts:
         metrics["mip"] = mip_summary(ts, cfg.mip)
     return LoopResult(timeseries=ts, metrics=metrics, events=events)
 

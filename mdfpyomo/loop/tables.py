@@ -128,12 +128,14 @@ def run_one(spec: dict):
 
     ``spec``: method (the run's label), scenario, seed, duration, params
     (TOML path), compensation (:func:`dataclasses.asdict` of a
-    CompensationConfig); and for a variant, ``loop_method`` (the runner's
-    method when the label differs) and ``mip`` (MIPConfig fields).
+    CompensationConfig); optionally ``f_s`` (the controller's band, %, over
+    the parameter file's) and ``tanh_tau``; and for a variant,
+    ``loop_method`` (the runner's method when the label differs) and
+    ``mip`` (MIPConfig fields).
     """
     from mdfpyomo.control.mip_nmpc import MIPConfig
     from mdfpyomo.loop.runner import LoopConfig, run_loop
-    from mdfpyomo.parameters import load_parameters
+    from mdfpyomo.parameters import load_parameters, with_overrides
     from mdfpyomo.stiction.deadband import DeadbandConfig
     from mdfpyomo.stiction.settings import CompensationConfig
     from mdfpyomo.stiction.windup import WindupConfig
@@ -144,9 +146,13 @@ def run_one(spec: dict):
     mip = MIPConfig(**spec["mip"]) if "mip" in spec else MIPConfig()
     cfg = LoopConfig(method=spec.get("loop_method", spec["method"]), scenario=spec["scenario"],
                      seed=spec["seed"], duration=spec["duration"], progress=False,
-                     compensation=comp, mip=mip)
+                     compensation=comp, mip=mip,
+                     **({"tanh_tau": spec["tanh_tau"]} if "tanh_tau" in spec else {}))
     t = time.perf_counter()
-    result = run_loop(cfg, load_parameters(spec["params"]))
+    params = load_parameters(spec["params"])
+    if "f_s" in spec:
+        params = with_overrides(params, {"f_s": spec["f_s"]})
+    result = run_loop(cfg, params)
     return spec, result, time.perf_counter() - t
 
 
@@ -160,7 +166,6 @@ def run_specs(table: str, seeds: int | None, duration: float | None, params: str
     t = TABLES[table]
     methods = methods or t.methods
     comp = dataclasses.asdict(compensation)
-    comp.pop("method")
     specs = []
     for s in range(t.seeds if seeds is None else seeds):
         for m in methods:
@@ -192,7 +197,7 @@ def run_table(table: str, out: str | Path, params: str | Path, compensation,
               seeds: int | None = None, duration: float | None = None,
               workers: int | None = None,
               scheduler: str | None = None, methods: tuple | None = None,
-              progress=print) -> dict:
+              progress=print, controller: dict | None = None) -> dict:
     """Run every spec of ``table``, write its files; returns the summary (also study.json).
 
     Parameters
@@ -209,10 +214,13 @@ def run_table(table: str, out: str | Path, params: str | Path, compensation,
     scheduler : address of an existing dask scheduler (``workers`` is then ignored).
     methods : a subset of the table's methods (default all).
     progress : called with one line per finished run.
+    controller : overrides of the controller's parameters (``f_s``, %).
     """
     out = Path(out)
     check_methods(table, methods)
     specs = run_specs(table, seeds, duration, params, compensation, methods)
+    for s in specs:
+        s.update(controller or {})
     n_seeds = len({s["seed"] for s in specs})
     results, todo = {}, []
     for s in specs:

@@ -35,6 +35,7 @@ clipped to the travel ``[a_min, a_max]`` (%).
 from __future__ import annotations
 
 from mdfpyomo.plant.parameters import ActuatorParameters
+from mdfpyomo.stiction.law import stick_slip
 
 #: Actuator kinds accepted by :func:`make_actuator`.
 ACTUATORS = ("perfect", "sticky", "kano")
@@ -69,9 +70,7 @@ class Sticky(Perfect):
         self.f_s = p.f_s
 
     def __call__(self, u: float) -> float:
-        u = self._clip(u)
-        if abs(u - self.position) > self.f_s:
-            self.position = u
+        self.position = stick_slip(self._clip(u), self.position, self.f_s)
         return self.position
 
 

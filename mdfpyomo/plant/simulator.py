@@ -27,6 +27,7 @@ change (well under 0.01 K), the price of one tube solve per step.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Mapping
 
@@ -43,6 +44,11 @@ from mdfpyomo.plant.parameters import PlantParameters, load_plant_parameters
 from mdfpyomo.plant.sensors import Sensors
 from mdfpyomo.plant.tube import Tube, TubeInlet, TubeResult
 from mdfpyomo.plant.wall import Wall
+from mdfpyomo.targets import RestTarget
+
+#: Memo of :meth:`Plant.steady_state`: key -> (T_t, MixResult, TubeResult).
+_STEADY: dict = {}
+_STEADY_MAX = 4096
 
 #: Disturbance names a step accepts (units: t/h, degC, kg/kg, degC, %, m, %).
 DISTURBANCES = ("q_f", "T_amb", "W_amb", "T_hot", "X0", "d_f", "dX")
@@ -137,11 +143,27 @@ class Plant:
         integrator's noise (~3e-3 K in the wall's heat) stalls the fixed
         point, at 1e-9 it settles below 1e-5 K.
 
+        The result is a pure function of the plant's parameters, operating
+        point, positions and disturbances, and costs ~2.5 s; it is kept in a
+        process-wide memo (:data:`_STEADY`), so that closed loops that start
+        from the same resting point (a study's methods, the tests) compute it
+        once.  A hit returns copies: the same numbers, to the bit.
+
         Returns
         -------
         (wall temperatures, MixResult, TubeResult)
         """
         d = self._disturbances(disturbances)
+        key = (self.params, self.op, float(a_c), float(a_f), tuple(sorted(d.items())), tol,
+               max_iter)
+        if key not in _STEADY:
+            if len(_STEADY) >= _STEADY_MAX:
+                _STEADY.pop(next(iter(_STEADY)))
+            _STEADY[key] = self._steady_state(a_c, a_f, d, tol, max_iter)
+        return copy.deepcopy(_STEADY[key])
+
+    def _steady_state(self, a_c: float, a_f: float, d: dict, tol: float, max_iter: int):
+        """The fixed point of :meth:`steady_state` (no memo)."""
         m, inlet = self._inlet(a_c, a_f, d)
         tube, wall = self.tube, self.wall
         G = (self.params.tube.U_i * (m.F_da / self.params.tube.F_ref) ** 0.8 * math.pi
@@ -161,9 +183,9 @@ class Plant:
         res = tube.solve(inlet, T_t, rtol=rtol)
         return T_t, m, res
 
-    def rest_flaps(self, X_f: float, T_in_ref: float, sum_ref: float, w_T: float,
-                   w_sum: float, disturbances: Mapping | None = None) -> tuple[float, float]:
-        """Flap positions ``(a_c, a_f)`` (%) at which the plant rests at ``X_f`` (%).
+    def rest_flaps(self, target: RestTarget,
+                   disturbances: Mapping | None = None) -> tuple[float, float]:
+        """Flap positions ``(a_c, a_f)`` (%) at which the plant rests at ``target.X_f`` (%).
 
         Two flaps and one set point leave a curve of resting points; this
         picks the one the NMPC's regulariser picks (``NMPCConfig``): the
@@ -174,9 +196,8 @@ class Plant:
 
         Parameters
         ----------
-        X_f : steady dry-fibre moisture to rest at, %.
-        T_in_ref, sum_ref : targets of the regulariser, degC and %.
-        w_T, w_sum : its weights, 1/K^2 and 1/%^2.
+        target : the set point X_f (%) and the regulariser (targets and
+            weights) to rest by (``NMPCConfig.rest_target``).
         disturbances : disturbances held (default: the operating point's).
 
         Raises
@@ -184,6 +205,8 @@ class Plant:
         ValueError
             If no pair inside the travel limits gives ``X_f``.
         """
+        X_f, T_in_ref, sum_ref = target.X_f, target.T_in_ref, target.sum_ref
+        w_T, w_sum = target.w_T, target.w_sum
         d = self._disturbances(disturbances)
         act = self.params.actuators
         lo, hi = act.a_min + 0.5, act.a_max

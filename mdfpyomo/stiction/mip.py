@@ -9,9 +9,9 @@ position at the start of the horizon), all in % of flap opening::
     [ u_a(k) = u_a(k-1)        ]     [ u_a(k) = u(k)          ]   [ u_a(k) = u(k)            ]
 
 exactly one of the three holding (``move_eqn``, a Disjunction of the
-Disjuncts ``stuck``, ``up``, ``down``).  This is the plant's sticky actuator
-(:class:`mdfpyomo.plant.actuators.Sticky`, paper's (1) with f_s = 0.5 %)
-except on the boundary |u(k) - u_a(k-1)| = f_s exactly, where the plant
+Disjuncts ``stuck``, ``up``, ``down``).  This is the law of
+:mod:`mdfpyomo.stiction.law` (the paper's (1), f_s from the controller's
+parameters) except on the boundary |u(k) - u_a(k-1)| = f_s exactly, where the plant
 sticks and both ``stuck`` and a moving disjunct are feasible here.  That
 set has measure zero but an optimiser lands on it: the cheapest move that
 slips is exactly f_s.  So a move must exceed f_s + eps (``eps`` = 1e-3 %
@@ -47,8 +47,7 @@ import pyomo.environ as pyo
 from pyomo.environ import units as u
 from pyomo.gdp import Disjunct, Disjunction
 
-from mdfpyomo.plant.actuators import Sticky
-from mdfpyomo.plant.parameters import ActuatorParameters
+from mdfpyomo.stiction import law
 
 #: Transformations accepted by :func:`transform`.
 TRANSFORMATIONS = ("bigm", "hull")
@@ -60,14 +59,15 @@ class StickSlipConfig:
 
     Attributes
     ----------
-    f_s : stick-slip band, % (the paper's 0.5).
+    f_s : stick-slip band, % (no default: the controller's
+        ``Parameters.stiction.f_s``, or the caller's own).
     lo, hi : bounds L, U of every command and position, % (the hull of
         the controller's flap limits and the plant's travel).
     transformation : ``bigm`` or ``hull``.
     eps : margin a move must exceed f_s by, % (0: the boundary is ambiguous).
     """
 
-    f_s: float = 0.5
+    f_s: float
     lo: float = 0.0
     hi: float = 100.0
     transformation: str = "bigm"
@@ -205,17 +205,10 @@ def play_stick_slip(start: float, commands, cfg: StickSlipConfig) -> list[tuple[
     """Model (1) played forward from position ``start`` (%) over ``commands`` (%).
 
     Returns, per command, the position it leaves (%) and which disjunct of
-    :func:`build_stick_slip` holds (``stuck``, ``up`` or ``down``): the
-    plant's :class:`~mdfpyomo.plant.actuators.Sticky` with the band f_s.
+    :func:`build_stick_slip` holds (``stuck``, ``up`` or ``down``):
+    :func:`mdfpyomo.stiction.law.play_stick_slip` with this model's band and bounds.
     """
-    act = Sticky(ActuatorParameters(f_s=cfg.f_s, S=0.0, J=0.0, a_min=cfg.lo, a_max=cfg.hi))
-    pos = act.reset(start)
-    out = []
-    for cmd in commands:
-        new = act(cmd)
-        out.append((new, "stuck" if new == pos else ("up" if new > pos else "down")))
-        pos = new
-    return out
+    return law.play_stick_slip(start, commands, cfg.f_s, cfg.lo, cfg.hi)
 
 
 def stuck_first(b) -> dict:

@@ -18,8 +18,6 @@ from mdfpyomo.parameters import DATA_DIR, ParameterError, read_toml
 from mdfpyomo.stiction.deadband import ORIGINS, DeadbandConfig
 from mdfpyomo.stiction.windup import WindupConfig
 
-#: Compensation inside the NMPC: none, MPC-aware windup (19)-(21), deadband penalty (22)-(24).
-NMPC_METHODS = ("none", "mpc-windup", "db-penalty")
 COMPENSATION_TOML = DATA_DIR / "parameters" / "compensation.toml"
 
 #: name -> (group, admissible range as (lo, hi, lo_open), or the admissible words).
@@ -38,24 +36,19 @@ SETTING_NAMES = tuple(_RANGES)
 
 @dataclass(frozen=True)
 class CompensationConfig:
-    """Which compensation the NMPC carries, and the settings of all of them.
+    """The settings of every compensation method; each method's link reads its own.
+
+    Which method runs is the loop's choice (:mod:`mdfpyomo.loop.methods`),
+    not part of the settings.
 
     Attributes
     ----------
-    method : ``none``, ``mpc-windup`` or ``db-penalty`` (the external windup
-        (18) is the loop's, not the NMPC's).
-    windup : K and tau of (18)-(21).
+    windup : K, tau and reset_tol of (18)-(21).
     deadband : mu, tau1, tau2, eps of (23) and the origin of its du(0).
     """
 
-    method: str = "none"
     windup: WindupConfig = field(default_factory=WindupConfig)
     deadband: DeadbandConfig = field(default_factory=DeadbandConfig)
-
-    def __post_init__(self):
-        if self.method not in NMPC_METHODS:
-            raise ValueError(f"unknown NMPC compensation {self.method!r}; "
-                             f"use {', '.join(NMPC_METHODS)}")
 
 
 def check_setting(name: str, value, where: str) -> float | str:
@@ -79,8 +72,8 @@ def check_setting(name: str, value, where: str) -> float | str:
     return v
 
 
-def load_compensation(path: str | Path | None = None, overrides: dict | None = None,
-                      method: str = "none") -> CompensationConfig:
+def load_compensation(path: str | Path | None = None,
+                      overrides: dict | None = None) -> CompensationConfig:
     """Settings from ``path`` (default the project's file), then ``overrides`` (name -> text).
 
     Raises
@@ -100,4 +93,4 @@ def load_compensation(path: str | Path | None = None, overrides: dict | None = N
     for n, v in values.items():
         g = _RANGES[n][0]
         groups[g] = dataclasses.replace(groups[g], **{n: v})
-    return CompensationConfig(method=method, **groups)
+    return CompensationConfig(**groups)

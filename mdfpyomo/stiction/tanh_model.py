@@ -40,13 +40,14 @@ class TanhModelConfig:
 
     Attributes
     ----------
-    f_s : stick-slip band, %.
+    f_s : stick-slip band, % (no default: the controller's
+        ``Parameters.stiction.f_s``).
     tau : sharpness of (3), 1/%.
     lo, hi : bounds of the positions, %.
     du_bound : bound of |u(k) - u_a(k-1)|, %.
     """
 
-    f_s: float = 0.5
+    f_s: float
     tau: float = 20.0
     lo: float = 0.0
     hi: float = 100.0

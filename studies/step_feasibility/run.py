@@ -20,6 +20,8 @@ The numbers are in docs/closed-loop.md, "Step sizes and feasibility".
 
 from __future__ import annotations
 
+import dataclasses
+
 import pandas as pd
 from scipy.optimize import brentq
 
@@ -64,8 +66,8 @@ def walk(scenario: str) -> pd.DataFrame:
             dist["dX"] = 0.0
         out = {"window from s": t, "stage": stage, "X_fR": X_f}
         try:
-            a_c, a_f = plant.rest_flaps(X_f, T_IN_REF, _CFG.sum_ref, _CFG.w_Tref, _CFG.w_sum,
-                                        dist)
+            target = dataclasses.replace(_CFG.rest_target(X_f), T_in_ref=T_IN_REF)
+            a_c, a_f = plant.rest_flaps(target, dist)
             _, mix, tube = plant.steady_state(a_c, a_f, dist)
             out.update({"a_c": a_c, "a_f": a_f, "F_in": mix.F_in, "T_in": mix.T_in,
                         "T_out": tube.T_out})
