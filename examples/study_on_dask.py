@@ -15,9 +15,15 @@ from pathlib import Path
 from mdfpyomo import load_compensation, run_table
 from mdfpyomo.parameters import DATA_DIR
 
-out = Path(sys.argv[1] if len(sys.argv) > 1 else "results/example_study")
-summary = run_table("table1", out, DATA_DIR / "parameters" / "fitted_pde.toml",
-                    load_compensation(), methods=("perfect", "nocomp"), duration=60.0,
-                    workers=2, progress=print)
-print((out / "table.md").read_text())
-print(f"{summary['runs']} runs in {summary['wall_s']:.0f} s ({summary['where']})")
+
+def main() -> None:
+    out = Path(sys.argv[1] if len(sys.argv) > 1 else "results/example_study")
+    summary = run_table("table1", out, DATA_DIR / "parameters" / "fitted_pde.toml",
+                        load_compensation(), methods=("perfect", "nocomp"), duration=60.0,
+                        workers=2, progress=print)
+    print((out / "table.md").read_text())
+    print(f"{summary['runs']} runs in {summary['wall_s']:.0f} s ({summary['where']})")
+
+
+if __name__ == "__main__":  # dask's worker processes import this file again
+    main()

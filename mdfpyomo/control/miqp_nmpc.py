@@ -116,6 +116,7 @@ class CondensedMIQP:
     X_fR : set point, %.
     cfg : the NMPC's weights and limits (w_u, w_sp, w_soft, T_in_min,
         T_in_max, u_min, u_max, du_max) as a dict.
+    f_s : the band of model (1) the controller assumed, %.
     """
 
     H_c: int
@@ -133,6 +134,7 @@ class CondensedMIQP:
     u_prev: dict
     X_fR: float
     cfg: dict
+    f_s: float
 
     def to_json(self, path: str | Path) -> None:
         """Write the problem to a JSON file."""
@@ -158,8 +160,12 @@ def z_index(j: int, k: int) -> int:
 COST_FORMS = ("epigraph", "objective")
 
 
-def build_miqp(p: CondensedMIQP, stick: StickSlipConfig, form: str = "epigraph"):
+def build_miqp(p: CondensedMIQP, stick: StickSlipConfig | None = None,
+               form: str = "epigraph"):
     """The MIQP of ``p`` as a Pyomo model (model (1) transformed by ``stick``'s option).
+
+    ``stick`` defaults to model (1) with the recorded problem's band ``p.f_s``
+    and the big-M transformation.
 
     ``form``: ``epigraph`` bounds each square of the cost by its own variable
     (sq_j >= lam_j mode_j^2, a MIQCP with a linear objective), ``objective``
@@ -172,6 +178,7 @@ def build_miqp(p: CondensedMIQP, stick: StickSlipConfig, form: str = "epigraph")
     ``stick.u_a[i, k]`` and the objective ``obj``.
     """
     c, H_c = p.cfg, p.H_c
+    stick = stick or StickSlipConfig(f_s=p.f_s)
     q = pyo.ConcreteModel(name="miqp")
     q.flaps = pyo.Set(initialize=FLAPS, ordered=True)
     q.moves = pyo.RangeSet(0, H_c - 1)
@@ -572,7 +579,7 @@ class MIQPNMPC(NMPC):
             S_T=S_Tall[1:], X_fs0=X_fs0, S_Xfs=S_Xfs, T_ins0=T_ins0, S_Ts=S_Ts,
             pos0={i: float(positions[i]) for i in FLAPS},
             u_prev={i: float(u_prev[i]) for i in FLAPS}, X_fR=float(X_fR),
-            cfg={k: float(getattr(cfg, k)) for k in keys})
+            cfg={k: float(getattr(cfg, k)) for k in keys}, f_s=float(self.f_s))
 
     def _fallback_result(self, u_prev: dict, stats: SolveStats, extra: dict) -> MIPResult:
         move, fallback = self._fallback_move(u_prev)

@@ -143,11 +143,13 @@ class Plant:
         integrator's noise (~3e-3 K in the wall's heat) stalls the fixed
         point, at 1e-9 it settles below 1e-5 K.
 
-        The result is a pure function of the plant's parameters, operating
-        point, positions and disturbances, and costs ~2.5 s; it is kept in a
-        process-wide memo (:data:`_STEADY`), so that closed loops that start
-        from the same resting point (a study's methods, the tests) compute it
-        once.  A hit returns copies: the same numbers, to the bit.
+        The result is a function of the plant's parameters, operating point,
+        positions and disturbances, and of the tube's wet-bulb start guess
+        (carried from solve to solve), and costs ~2.5 s; it is kept in a
+        process-wide memo (:data:`_STEADY`) with the guess in its key and
+        the guess it leaves restored on a hit, so that closed loops that
+        start from the same resting point (a study's methods, the tests)
+        compute it once and every later number is the same, to the bit.
 
         Returns
         -------
@@ -155,12 +157,14 @@ class Plant:
         """
         d = self._disturbances(disturbances)
         key = (self.params, self.op, float(a_c), float(a_f), tuple(sorted(d.items())), tol,
-               max_iter)
+               max_iter, self.tube._guess_wb)
         if key not in _STEADY:
             if len(_STEADY) >= _STEADY_MAX:
                 _STEADY.pop(next(iter(_STEADY)))
-            _STEADY[key] = self._steady_state(a_c, a_f, d, tol, max_iter)
-        return copy.deepcopy(_STEADY[key])
+            _STEADY[key] = (self._steady_state(a_c, a_f, d, tol, max_iter),
+                            self.tube._guess_wb)
+        result, self.tube._guess_wb = _STEADY[key]
+        return copy.deepcopy(result)
 
     def _steady_state(self, a_c: float, a_f: float, d: dict, tol: float, max_iter: int):
         """The fixed point of :meth:`steady_state` (no memo)."""
