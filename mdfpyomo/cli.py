@@ -35,7 +35,7 @@ if __name__ == "__main__":  # python -m mdfpyomo.cli; the command starts in mdfp
 
 from mdfpyomo.loop.methods import METHODS  # noqa: E402
 from mdfpyomo.options import add_out, add_quiet, add_seed, number  # noqa: E402
-from mdfpyomo.parameters import ParameterError  # noqa: E402
+from mdfpyomo.parameters import DEFAULT_CONTROLLER_PARAMS, ParameterError  # noqa: E402
 from mdfpyomo.paths import PathError, check_distinct, input_file  # noqa: E402
 
 DESCRIPTION = ("Stiction-aware nonlinear MPC of an MDF fibre dryer (Pyomo.DAE): simulate the "
@@ -191,14 +191,15 @@ def _add_loop(sub) -> None:
                    help="; ".join(f"{name}: {row.help}" for name, row in METHODS.items())
                    + " (docs/compensation.md, docs/mip.md; default perfect)")
     _add_compensation_options(p)
-    p.add_argument("--scenario", choices=("steps", "noise"), default="steps",
+    p.add_argument("--scenario", choices=("steps", "noise", "noise-paper"), default="steps",
                    help="disturbance scenario of the plant (default: steps)")
     p.add_argument("--duration", type=number, default=None, metavar="S",
                    help="simulated time, s (default: the scenario's 1800 s)")
     add_seed(p, "the noise scenario and the sensor noise; of the step test, N >= 1 moves "
                 "its step times (0: the paper's test)")
     p.add_argument("--params", metavar="FIT.toml", type=input_file("parameter file"),
-                   help="controller model parameters")
+                   help="controller model parameters (default: data/parameters/fitted_pde.toml, "
+                        "the same as `study`)")
     add_out(p, "DIR", "run folder", folder=True, files=LOOP_FILES)
     add_quiet(p)
     p.add_argument("--fault", action="append", default=[], metavar="KIND:SIGNAL:START_S:DURATION_S",
@@ -241,7 +242,7 @@ def _run_loop(args) -> int:
     from mdfpyomo.parameters import load_parameters, with_overrides
 
     comp, controller = _compensation(args)
-    params = with_overrides(load_parameters(args.params), controller)
+    params = with_overrides(load_parameters(args.params or DEFAULT_CONTROLLER_PARAMS), controller)
     _check_tanh(args, params)
     cfg = LoopConfig(method=args.method, scenario=args.scenario, duration=args.duration,
                      seed=args.seed, progress=not args.quiet, faults=faults, fault_sizes=sizes,
@@ -335,19 +336,43 @@ def _faults(args):
     return faults, sizes
 
 
+def _run_robustness(args, params, comp, controller, methods) -> int:
+    """``study robustness``: the family of controller models x methods."""
+    from mdfpyomo.loop.robustness import DEFAULT_METHODS, run_robustness
+
+    unknown = [m for m in (methods or ()) if m not in METHODS]
+    if unknown:
+        raise UsageError(f"--methods: unknown method {unknown[0]!r}; use {', '.join(METHODS)}")
+    if args.seeds not in (None, 1):
+        raise UsageError("--seeds: the robustness study runs seed 0 (the paper's step test)")
+    s = run_robustness(args.out, params, comp, methods=methods or DEFAULT_METHODS,
+                       duration=args.duration, workers=args.workers, scheduler=args.scheduler,
+                       progress=lambda line: print(line, flush=True), controller=controller)
+    print(Path(args.out, "table.md").read_text())
+    print(f"wrote {args.out}/table.csv, table.md, figure.png, study.json; wall time "
+          f"{s['wall_s']:.0f} s on {s['workers'] or 1} worker(s) ({s['where']})")
+    return 0
+
+
 def _add_study(sub) -> None:
     p = sub.add_parser("study", help="the paper's Table I (step test) or Table II (noise test), "
-                                     "or MIP against the smooth methods (mip)",
+                                     "MIP against the smooth methods (mip), or the loop over "
+                                     "controller models around a fit (robustness)",
                        description="Run every method of a table as independent closed loops "
                                    "through dask.distributed and write table.csv, table.md "
                                    "(beside the paper's values), figure.png and one folder "
                                    "per run (docs/compensation.md).")
-    p.add_argument("table", choices=("table1", "table2", "mip"),
+    p.add_argument("table", choices=("table1", "table2", "table2-paper", "mip", "robustness"),
                    help="table1: step test, 5 methods; table2: noise test, 4 methods x seeds; "
+                        "table2-paper: the same with only the paper's noise processes "
+                        "(sensors, T_hot, X before the cyclones); "
                         "mip: step test, the smooth methods, tanh-model and the MIP NMPC with "
-                        "each solver (docs/mip.md)")
+                        "each solver (docs/mip.md); robustness: the step test with controller "
+                        "models around --params (tau x0.5..x2, K_f, gamma1, K_T off, jointly, "
+                        "and the nominal file) x methods (docs/closed-loop.md)")
     p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
-                   help="run only these of the table's methods (default all)")
+                   help="run only these of the table's methods (default all; robustness: "
+                        "perfect nocomp mpc-windup, and any --method of `loop`)")
     p.add_argument("--seeds", type=int, default=None, metavar="N",
                    help="seeds 0..N-1: of table2 the noise (default 5); of table1 and mip "
                         "the step times, seed 0 the paper's test and N >= 1 moved step "
@@ -378,12 +403,13 @@ def _run_study(args) -> int:
         raise UsageError(f"--workers must be 0 or more, got {args.workers}")
     comp, controller = _compensation(args)
     from mdfpyomo.loop.tables import run_table
-    from mdfpyomo.parameters import DATA_DIR
 
-    params = args.params or DATA_DIR / "parameters" / "fitted_pde.toml"
+    params = args.params or DEFAULT_CONTROLLER_PARAMS
     from mdfpyomo.loop.tables import check_methods
 
     methods = tuple(args.methods) if args.methods else None
+    if args.table == "robustness":
+        return _run_robustness(args, params, comp, controller, methods)
     try:
         check_methods(args.table, methods)
     except ValueError as exc:

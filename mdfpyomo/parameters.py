@@ -30,6 +30,9 @@ from mdfpyomo.atomic import write_text
 
 #: The repository's data/ folder.
 DATA_DIR = Path(__file__).resolve().parents[1] / "data"
+#: The controller's parameters when none are given (``loop`` and ``study``
+#: alike): the fit of the PDE plant's step log (docs/estimation.md).
+DEFAULT_CONTROLLER_PARAMS = DATA_DIR / "parameters" / "fitted_pde.toml"
 
 
 class ParameterError(ValueError):

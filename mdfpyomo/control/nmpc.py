@@ -65,7 +65,7 @@ from pyomo.environ import units as u
 from mdfpyomo.control.links import FLAPS, Direct, FlapLink
 from mdfpyomo.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
 from mdfpyomo.model.discretization import discretize, make_horizon, sample_index, sample_points
-from mdfpyomo.model.dryer import DISTURBANCES, DryerConfig, build_dryer
+from mdfpyomo.model.dryer import DISTURBANCES, ESTIMATED_DISTURBANCES, DryerConfig, build_dryer
 from mdfpyomo.model.elimination import substitute
 from mdfpyomo.model.initialization import apply_values
 from mdfpyomo.model.steady_state import build_steady_state, solve_steady_state, steady_values
@@ -74,6 +74,9 @@ from mdfpyomo.targets import RestTarget
 
 #: Parameters the MHE estimates and the NMPC takes as given.
 ESTIMATED = ("X0", "gamma1", "K_f", "K_T")
+#: Numbers held over the horizon and in the steady state: the measured
+#: disturbances, X0 and the MHE's disturbance model (X_bias, 0 without one).
+HELD = DISTURBANCES + ESTIMATED_DISTURBANCES
 
 
 def no_target() -> dict:
@@ -219,8 +222,8 @@ class NMPC:
         m.ss_param_eqn = pyo.Constraint(
             ["K_f", "K_T", "gamma1"], rule=lambda m, n: getattr(m.ss, n) == getattr(m.dryer, n))
         m.ss_dist_eqn = pyo.Constraint(
-            list(DISTURBANCES), rule=lambda m, n: getattr(m.ss, n)[0] == getattr(m.dryer, n)[t0])
-        for name in DISTURBANCES:
+            list(HELD), rule=lambda m, n: getattr(m.ss, n)[0] == getattr(m.dryer, n)[t0])
+        for name in HELD:
             getattr(ss, name)[0].unfix()
 
         self._sample_pts = sample_points(m.time)
@@ -274,7 +277,13 @@ class NMPC:
         # t0) instead of one per point, so ~600 held numbers leave the NLP and
         # the AMPL evaluator's Hessian halves (docs/speed.md)
         substitute(m, [(getattr(d, n)[t], getattr(d, n)[t0], None)
-                       for n in DISTURBANCES for t in later])
+                       for n in HELD for t in later])
+        # the steady state reads the same held numbers: its copies of the
+        # estimates and disturbances leave the NLP too (Ipopt took 18 more
+        # iterations over a 60-step benchmark with them, docs/speed.md)
+        substitute(m, [(getattr(ss, n), getattr(d, n), m.ss_param_eqn[n])
+                       for n in ("K_f", "K_T", "gamma1")]
+                   + [(getattr(ss, n)[0], getattr(d, n)[t0], m.ss_dist_eqn[n]) for n in HELD])
         return m
 
     def _parameter_vars(self):
@@ -284,7 +293,7 @@ class NMPC:
         out = [d.T_t[t0], d.X_f[t0], d.a_c[t0], d.a_f[t0], m.u_prev["a_c"], m.u_prev["a_f"],
                m.X_fR, d.K_f, d.K_T, d.gamma1]
         out += [d.X_hist[t] for t in m.time if t < t0 + d.t_d - 1e-6]
-        out += [getattr(d, name)[t0] for name in DISTURBANCES]
+        out += [getattr(d, name)[t0] for name in HELD]
         return out + self.link.held_vars(m)
 
     def _index_maps(self):
@@ -306,7 +315,7 @@ class NMPC:
         }
         self._hist_times = [t for t in m.time if t < t0 + d.t_d - 1e-6]
         self._idx["X_hist"] = kept.primal_indices([d.X_hist[t] for t in self._hist_times])
-        for name in DISTURBANCES:
+        for name in HELD:
             self._idx[name] = kept.primal_indices([getattr(d, name)[t0]])[0]
         self.link.index(kept, m)
         # warm start: the previous optimum one sample ahead
@@ -316,7 +325,8 @@ class NMPC:
     def initialise(self, positions: dict, disturbances: dict, estimates: dict) -> None:
         """Put the whole horizon at the steady state of the current inputs."""
         over = {k: estimates[k] for k in ("gamma1", "K_f", "K_T")}
-        inputs = {**positions, **disturbances, "X0": estimates["X0"]}
+        inputs = {**positions, **disturbances, "X0": estimates["X0"],
+                  "X_bias": estimates.get("X_bias", 0.0)}
         ss = steady_values(solve_steady_state(with_overrides(self.params, over), self.dryer_cfg,
                                               inputs=inputs).ss)
         m = self.m
@@ -342,7 +352,8 @@ class NMPC:
         u_prev : the NMPC's last move u(0), before any compensation (the
             ``decision`` of the last result), %.
         disturbances : q_f (t/h), T_amb, W_amb, T_hot.
-        estimates : X0 (%), gamma1, K_f (kg/s), K_T.
+        estimates : X0 (%), gamma1, K_f (kg/s), K_T; optionally X_bias (%),
+            the MHE's disturbance estimate (0 when absent).
         X_fR : set point, %.
 
         Returns
@@ -384,6 +395,7 @@ class NMPC:
         for name in ("q_f", "T_amb", "W_amb", "T_hot"):
             x[ix[name]] = disturbances[name]
         x[ix["X0"]] = estimates["X0"]
+        x[ix["X_bias"]] = estimates.get("X_bias", 0.0)
         self.link.load(x, positions, u_prev)
 
     def _solution_target(self) -> dict:

@@ -7,7 +7,18 @@ logged flap positions and measured disturbances as fixed inputs::
        + ((T_t(t_0) - T_t^prior) / sigma_T_t)^2 + ((X_f(t_0) - X_f^prior) / sigma_X_f)^2
        + sum_{theta in gamma1, K_f, K_T} ((theta - theta^prior) / sigma_theta)^2
        + ((X0_0 - X0^prior) / sigma_X0)^2 + sum_{j=1}^{N-1} ((X0_j - X0_{j-1}) / sigma_dX0)^2
+       [+ ((b_0 - b^prior) / sigma_bias0)^2 + sum_{j=1}^{N-1} ((b_j - b_{j-1}) / sigma_dbias)^2]
     s.t. the dryer block (4)-(16) over the window           (mdfpyomo.model)
+
+The bracketed terms are the disturbance model (``MHEConfig.disturbance =
+"bias"``): b_j is the dryer block's ``X_bias``, a moisture bias entering
+the cyclone, piecewise constant per sample, a random walk.  It is the
+integrating disturbance of offset-free MPC (Muske & Badgwell 2002,
+Pannocchia & Rawlings 2003): T_out does not see it, so it can carry the
+X_f error that X0 cannot (X0 moves T_out through the energy balance and
+is pinned by it), and it reacts within the cyclone lag, while gamma1 is
+constant over the window.  ``"paper"`` estimates the paper's set (X0,
+gamma1, K_f, K_T) alone, X_bias held at 0.
 
 - X0 is piecewise constant per sample with a rate penalty (a random walk);
   gamma1, K_f and K_T are constant over the window and tied to their
@@ -50,6 +61,8 @@ from mdfpyomo.parameters import Parameters
 OUTPUTS = ("X_f", "T_in", "F_in", "T_out")
 INPUT_NAMES = ("a_c", "a_f", "q_f", "T_amb", "W_amb", "T_hot")
 THETA = ("gamma1", "K_f", "K_T")
+#: Disturbance models of the MHE (``MHEConfig.disturbance``).
+DISTURBANCE_MODELS = ("paper", "bias")
 
 
 @dataclass(frozen=True)
@@ -66,6 +79,10 @@ class MHEConfig:
     sigma_X0 : arrival-cost deviation of X0 at the window start, %.
     sigma_dX0 : per-sample random-walk deviation of X0 inside the window, %.
     max_cpu_time : Ipopt's limit per execution, s.
+    disturbance : ``"paper"`` (X0, gamma1, K_f, K_T) or ``"bias"`` (and the
+        moisture bias X_bias entering the cyclone, a random walk).
+    sigma_bias0 : arrival-cost deviation of X_bias at the window start, %.
+    sigma_dbias : per-sample random-walk deviation of X_bias, %.
     """
 
     N: int = 24
@@ -78,6 +95,19 @@ class MHEConfig:
     max_cpu_time: float = 4.0
     X0_per_sample: bool = True
     screen: ScreenConfig = ScreenConfig()
+    disturbance: str = "paper"
+    sigma_bias0: float = 0.05
+    sigma_dbias: float = 0.05
+
+    def __post_init__(self):
+        if self.disturbance not in DISTURBANCE_MODELS:
+            raise ValueError(f"unknown MHE disturbance model {self.disturbance!r}; use "
+                             f"{' or '.join(DISTURBANCE_MODELS)}")
+
+    @property
+    def bias(self) -> bool:
+        """Whether X_bias is estimated."""
+        return self.disturbance == "bias"
 
 
 @dataclass(frozen=True)
@@ -154,7 +184,8 @@ class MHE:
         m.y_meas = pyo.Var(OUTPUTS, m.samples, initialize=0.0, doc="measurements in the window")
         m.y_weight = pyo.Var(OUTPUTS, m.samples, initialize=1.0,
                              doc="1, or 0 for a measurement left out (screening)")
-        m.prior_names = pyo.Set(initialize=("T_t", "X_f", "X0") + THETA, ordered=True)
+        m.prior_names = pyo.Set(initialize=("T_t", "X_f", "X0") + THETA
+                                + (("X_bias",) if cfg.bias else ()), ordered=True)
         m.prior = pyo.Var(m.prior_names, initialize=0.0, doc="arrival-cost priors")
         # free: initial states, X0 per sample, the parameters
         d.T_t[t0].unfix()
@@ -163,6 +194,10 @@ class MHE:
             d.X0[t].unfix()
         for n in THETA:
             getattr(d, n).unfix()
+        if cfg.bias:
+            for t in m.time:
+                d.X_bias[t].unfix()
+            piecewise_constant_eqns(m, d.X_bias, m.time, "X_bias_piecewise_eqn")
         if cfg.X0_per_sample:
             piecewise_constant_eqns(m, d.X0, m.time, "X0_piecewise_eqn")
         else:
@@ -185,7 +220,11 @@ class MHE:
         m.cost_dX0 = pyo.Expression(expr=sum(
             ((d.X0[ends[j]] - d.X0[ends[j - 1]]) / u.percent / cfg.sigma_dX0) ** 2
             for j in range(1, len(ends))) if cfg.X0_per_sample else 0.0)
-        m.obj = pyo.Objective(expr=m.cost_meas + m.cost_arrival + m.cost_dX0)
+        m.cost_bias = pyo.Expression(expr=(
+            ((d.X_bias[ends[0]] / u.percent - m.prior["X_bias"]) / cfg.sigma_bias0) ** 2
+            + sum(((d.X_bias[ends[j]] - d.X_bias[ends[j - 1]]) / u.percent / cfg.sigma_dbias) ** 2
+                  for j in range(1, len(ends)))) if cfg.bias else 0.0)
+        m.obj = pyo.Objective(expr=m.cost_meas + m.cost_arrival + m.cost_dX0 + m.cost_bias)
         return m
 
     # ------------------------------------------------------------------
@@ -210,7 +249,8 @@ class MHE:
         self._X = TimedValues(ss["X"])
         self.time = -5.0
         self._priors = {"T_t": ss["T_t"], "X_f": measurement["X_f"], "X0": est["X0"],
-                        "gamma1": est["gamma1"], "K_f": est["K_f"], "K_T": est["K_T"]}
+                        "gamma1": est["gamma1"], "K_f": est["K_f"], "K_T": est["K_T"],
+                        **({"X_bias": 0.0} if self.cfg.bias else {})}
         self._started = True
 
     def update(self, measurement: dict, inputs_last: dict) -> MHEResult:
@@ -264,12 +304,15 @@ class MHE:
             # arrival cost of the next execution: estimates at the next window start
             self._priors = {"T_t": d.T_t[t1].value, "X_f": d.X_f[t1].value,
                             "X0": d.X0[m.time.at(5)].value,
-                            **{n: getattr(d, n).value for n in THETA}}
+                            **{n: getattr(d, n).value for n in THETA},
+                            **({"X_bias": d.X_bias[m.time.at(5)].value} if self.cfg.bias
+                               else {})}
         else:
             self.kept.forget_duals()
         return MHEResult(state={"T_t": d.T_t[t_end].value, "X_f": d.X_f[t_end].value},
                          estimates={"X0": d.X0[t_end].value,
-                                    **{n: getattr(d, n).value for n in THETA}},
+                                    **{n: getattr(d, n).value for n in THETA},
+                                    "X_bias": d.X_bias[t_end].value},
                          stats=stats, success=stats.success, flags=flags)
 
     def X_history(self, offsets: np.ndarray) -> np.ndarray:

@@ -105,3 +105,31 @@ def window_offsets(ts: pd.DataFrame, events: list[float], tail: float = 30.0) ->
         if sel.any():
             rows.append({"window_end_s": end, "max_abs_e": float(np.max(np.abs(e[sel])))})
     return pd.DataFrame(rows)
+
+
+def window_robustness(ts: pd.DataFrame, events: list[float], tail: float = 30.0,
+                      ring: float = 120.0) -> pd.DataFrame:
+    """Per window between scenario events: its ISE, the end offset and a ringing measure.
+
+    For each window [start, end) (the scenario's events and the run's end):
+
+    - ``ISE``: sum e^2 dt over the window, %^2 s;
+    - ``offset``: max |e| over its last ``tail`` s, points;
+    - ``ringing``: peak-to-peak of e over its last ``ring`` s, points.
+
+    e is the true X_f's error (noise-free), as in :func:`loop_metrics`.
+    """
+    t = ts["time_s"].to_numpy()
+    e = (ts["X_f_true"] - ts["X_fR"]).to_numpy()
+    cuts = sorted(set([t[0]] + [ev for ev in events if t[0] < ev <= t[-1]] + [t[-1] + 5.0]))
+    rows = []
+    for start, end in zip(cuts[:-1], cuts[1:]):
+        w = (t >= start) & (t < end)
+        last = w & (t >= end - tail)
+        ringing = w & (t >= end - ring)
+        if not w.any():
+            continue
+        rows.append({"window_start_s": float(start), "window_end_s": float(end),
+                     "ISE": ise(e[w]), "offset": float(np.max(np.abs(e[last]))),
+                     "ringing": float(np.ptp(e[ringing]))})
+    return pd.DataFrame(rows)

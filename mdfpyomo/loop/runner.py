@@ -50,7 +50,7 @@ from mdfpyomo.loop.faults import FAULT_SIGNALS, FaultInjector, FaultSizes, fault
 from mdfpyomo.loop.methods import method
 from mdfpyomo.loop.metrics import loop_metrics
 from mdfpyomo.parameters import OperatingPoint, Parameters, load_parameters
-from mdfpyomo.plant.disturbances import scenario_table, step_times
+from mdfpyomo.plant.disturbances import NOISY, SCENARIOS, scenario_table, step_times
 from mdfpyomo.plant.parameters import PlantParameters, load_plant_parameters
 from mdfpyomo.plant.simulator import Plant
 from mdfpyomo.stiction.settings import CompensationConfig
@@ -68,7 +68,8 @@ class LoopConfig:
     Attributes
     ----------
     method : a row of :data:`mdfpyomo.loop.methods.METHODS`.
-    scenario : ``steps`` or ``noise`` (mdfpyomo.plant.disturbances).
+    scenario : ``steps``, ``noise`` or ``noise-paper`` (the noise test with
+        only the paper's noise processes; mdfpyomo.plant.disturbances).
     duration : s; default the scenario's end (1800 s).
     seed : seed of the noise scenario and of the sensor noise; of the step
         test, >= 1 moves its step times (``step_times``; 0 is the paper's test).
@@ -105,8 +106,8 @@ class LoopConfig:
 
     def __post_init__(self):
         method(self.method)  # a ValueError naming the known methods
-        if self.scenario not in ("steps", "noise"):
-            raise ValueError(f"unknown scenario {self.scenario!r}; use steps or noise")
+        if self.scenario not in SCENARIOS:
+            raise ValueError(f"unknown scenario {self.scenario!r}; use {', '.join(SCENARIOS)}")
 
 
 @dataclass(frozen=True)
@@ -148,7 +149,7 @@ def run_loop(cfg: LoopConfig, params: Parameters,
     sc = scenario_table(cfg.scenario, op, pp, seed=cfg.seed, duration=duration)
     n = len(sc)
     row = method(cfg.method)
-    plant = Plant(pp, actuator=row.actuator, noise=cfg.scenario == "noise",
+    plant = Plant(pp, actuator=row.actuator, noise=cfg.scenario in NOISY,
                   seed=cfg.seed, op=op)
     d0 = _plant_disturbances(sc.iloc[0])
     # The paper's tests start at rest at the first set point; the operating

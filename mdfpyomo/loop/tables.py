@@ -76,6 +76,7 @@ PAPER = {
     },
     "mip": {},
 }
+PAPER["table2-paper"] = PAPER["table2"]
 
 #: Extra rows of the mip study: metric -> label.
 MIP_ROWS = {"duration_s": "simulated [s]", "ISE_common": "ISE over the first N s",
@@ -117,6 +118,9 @@ TABLES = {
                         "Table I: performance under step-type disturbances"),
     "table2": TableSpec("noise", ("perfect", "nocomp", "mpc-windup", "db-penalty"),
                         "Table II: performance under process noise", seeds=5),
+    "table2-paper": TableSpec("noise-paper", ("perfect", "nocomp", "mpc-windup", "db-penalty"),
+                              "Table II with the paper's noise processes only (sensors, T_hot, "
+                              "X before the cyclones)", seeds=5),
     "mip": TableSpec("steps", tuple(MIP_VARIANTS),
                      "MIP against the smooth methods: performance under step-type disturbances",
                      variants=MIP_VARIANTS, rows=MIP_ROWS),
@@ -129,11 +133,13 @@ def run_one(spec: dict):
     ``spec``: method (the run's label), scenario, seed, duration, params
     (TOML path), compensation (:func:`dataclasses.asdict` of a
     CompensationConfig); optionally ``f_s`` (the controller's band, %, over
-    the parameter file's) and ``tanh_tau``; and for a variant,
+    the parameter file's), ``overrides`` (controller parameter name ->
+    value), ``mhe`` (MHEConfig fields) and ``tanh_tau``; and for a variant,
     ``loop_method`` (the runner's method when the label differs) and
     ``mip`` (MIPConfig fields).
     """
     from mdfpyomo.control.mip_nmpc import MIPConfig
+    from mdfpyomo.estimation.mhe import MHEConfig
     from mdfpyomo.loop.runner import LoopConfig, run_loop
     from mdfpyomo.parameters import load_parameters, with_overrides
     from mdfpyomo.stiction.deadband import DeadbandConfig
@@ -144,14 +150,16 @@ def run_one(spec: dict):
     comp = CompensationConfig(windup=WindupConfig(**c["windup"]),
                               deadband=DeadbandConfig(**c["deadband"]))
     mip = MIPConfig(**spec["mip"]) if "mip" in spec else MIPConfig()
+    estimator = {"mhe": MHEConfig(**spec["mhe"])} if "mhe" in spec else {}
     cfg = LoopConfig(method=spec.get("loop_method", spec["method"]), scenario=spec["scenario"],
                      seed=spec["seed"], duration=spec["duration"], progress=False,
-                     compensation=comp, mip=mip,
+                     compensation=comp, mip=mip, **estimator,
                      **({"tanh_tau": spec["tanh_tau"]} if "tanh_tau" in spec else {}))
     t = time.perf_counter()
     params = load_parameters(spec["params"])
-    if "f_s" in spec:
-        params = with_overrides(params, {"f_s": spec["f_s"]})
+    over = {**spec.get("overrides", {}), **({"f_s": spec["f_s"]} if "f_s" in spec else {})}
+    if over:
+        params = with_overrides(params, over)
     result = run_loop(cfg, params)
     return spec, result, time.perf_counter() - t
 
@@ -222,9 +230,32 @@ def run_table(table: str, out: str | Path, params: str | Path, compensation,
     for s in specs:
         s.update(controller or {})
     n_seeds = len({s["seed"] for s in specs})
+    results, summary = execute_runs(table, specs, lambda s: run_folder(out, s, n_seeds),
+                                    workers, scheduler, progress)
+    summary.update({"table": table, "seeds": n_seeds, "duration_s": duration})
+    write_tables(table, results, summary, out)
+    return summary
+
+
+def execute_runs(name: str, specs: list[dict], folder_of, workers: int | None = None,
+                 scheduler: str | None = None, progress=print):
+    """Run the specs that no folder holds yet, through dask or in this process.
+
+    Parameters
+    ----------
+    name : the study's name, for the progress lines.
+    specs : the runs (:func:`run_one`'s specs).
+    folder_of : spec -> its run folder; a folder holding the same run is read back.
+    workers, scheduler, progress : as :func:`run_table`.
+
+    Returns
+    -------
+    (results, summary): ``{(spec["method"], spec["seed"]): LoopResult}`` and
+    ``{"runs", "ran", "wall_s", "workers", "where"}``.
+    """
     results, todo = {}, []
     for s in specs:
-        folder = run_folder(out, s, n_seeds)
+        folder = folder_of(s)
         if same_run(folder, s):
             results[(s["method"], s["seed"])] = read_run(folder)
             progress(f"skip {s['method']} seed {s['seed']}: {folder} holds this run")
@@ -237,8 +268,7 @@ def run_table(table: str, out: str | Path, params: str | Path, compensation,
     def finished(spec, result, wall):
         nonlocal done
         done += 1
-        folder = run_folder(out, spec, n_seeds)
-        write_run(result, folder, title=f"{spec['method']}, {spec['scenario']}, seed "
+        write_run(result, folder_of(spec), title=f"{spec['method']}, {spec['scenario']}, seed "
                   f"{spec['seed']}", run=spec)
         results[(spec["method"], spec["seed"])] = result
         m = result.metrics
@@ -263,7 +293,7 @@ def run_table(table: str, out: str | Path, params: str | Path, compensation,
             where = "dask LocalCluster"
         try:
             n_workers = len(client.scheduler_info()["workers"])
-            progress(f"{table}: {len(todo)} runs on {n_workers} workers ({where})")
+            progress(f"{name}: {len(todo)} runs on {n_workers} workers ({where})")
             futures = [client.submit(run_one, s, pure=False) for s in todo]
             for fut in as_completed(futures):
                 finished(*fut.result())
@@ -273,14 +303,12 @@ def run_table(table: str, out: str | Path, params: str | Path, compensation,
                 cluster.close()
     else:
         if todo:
-            progress(f"{table}: {len(todo)} runs in this process")
+            progress(f"{name}: {len(todo)} runs in this process")
         for s in todo:
             finished(*run_one(s))
-    wall = time.perf_counter() - wall0
-    summary = {"table": table, "runs": len(specs), "ran": len(todo), "seeds": n_seeds,
-               "duration_s": duration, "wall_s": wall, "workers": n_workers, "where": where}
-    write_tables(table, results, summary, out)
-    return summary
+    return results, {"runs": len(specs), "ran": len(todo),
+                     "wall_s": time.perf_counter() - wall0, "workers": n_workers,
+                     "where": where}
 
 
 def table_frame(table: str, results: dict) -> pd.DataFrame:

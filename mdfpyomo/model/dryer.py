@@ -50,7 +50,11 @@ Cyclone and delay
 - ``X_delayed``, Expression: X(t - t_d), or the history ``X_hist(t)`` while
                              t - t_d lies before the horizon; in steady
                              state X_delayed = X
-- ``cyclone_ode_eqn`` (12):  tau dX_f/dt = X_delayed - X_f
+- ``cyclone_ode_eqn`` (12):  tau dX_f/dt = X_delayed + X_bias - X_f
+  with ``X_bias`` a moisture bias entering the cyclone, fixed at 0: the
+  paper's model.  It is the integrating disturbance of the offset-free
+  loop (docs/closed-loop.md): the MHE may estimate it as a random walk
+  and the NMPC holds it over its horizon; T_out does not see it.
 
 Why Expressions: every quantity with an explicit solution is substituted
 rather than solved for, so that the NLP holds only the tube's implicit
@@ -95,6 +99,8 @@ class DryerConfig:
 #: Names of the time-indexed inputs and disturbances (fixed Vars).
 INPUTS = ("a_c", "a_f")
 DISTURBANCES = ("q_f", "T_amb", "W_amb", "T_hot", "X0")
+#: Disturbances no sensor measures, that an estimator may estimate (fixed at 0 otherwise).
+ESTIMATED_DISTURBANCES = ("X_bias",)
 #: Differential states.
 STATES = ("T_t", "X_f")
 #: Measured outputs.
@@ -175,7 +181,10 @@ def build_dryer(b, time, params: DryerParameters, cfg: DryerConfig = DryerConfig
     b.T_hot = pyo.Var(time, initialize=330.0, units=DEG, doc="hot-gas temperature, degC")
     b.X0 = pyo.Var(time, initialize=50.0, bounds=(0.0, 95.0), units=PCT,
                    doc="inlet fibre moisture, % wet basis")
-    for name in INPUTS + DISTURBANCES:
+    b.X_bias = pyo.Var(time, initialize=0.0, units=PCT,
+                       doc="unmodelled moisture entering the cyclone, % (0 in the model; "
+                           "estimated by the MHE's disturbance model)")
+    for name in INPUTS + DISTURBANCES + ESTIMATED_DISTURBANCES:
         getattr(b, name).fix()
 
     # --- algebraic variables -----------------------------------------------
@@ -277,7 +286,7 @@ def build_dryer(b, time, params: DryerParameters, cfg: DryerConfig = DryerConfig
 
     @b.Expression(time, doc="right-hand side of (12): dX_f/dt, %/s")
     def X_f_rhs(b, t):
-        return (b.X_delayed[t] - b.X_f[t]) / b.tau
+        return (b.X_delayed[t] + b.X_bias[t] - b.X_f[t]) / b.tau
 
     # --- drying tube --------------------------------------------------------
     @b.Constraint(time, doc="(7), water in the fibre, wet basis")

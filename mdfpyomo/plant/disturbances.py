@@ -21,6 +21,12 @@ process sampled every 5 s, starting at zero::
 
 (d_f's process is relative: d_f = d_f,nom (1 + step) (1 + z)).
 
+Paper's noise test (``noise-paper``): the noise test with only the random
+processes the paper names (section IV: "random signals ... added to the
+sensors as well as to the gasses temperature T_hot and to the fibre
+humidity X before the cyclones"): T_hot and X, the others held at zero.
+Its T_hot and X sequences are those of the noise test with the same seed.
+
 The scenarios are returned as tables of *deviations* from the nominal
 (:func:`scenario_deviations`, to add to any inputs table) or of absolute
 values at an operating point (:func:`scenario_table`, for a closed-loop
@@ -40,13 +46,17 @@ from mdfpyomo.parameters import OperatingPoint
 from mdfpyomo.plant.parameters import PlantParameters
 
 #: Scenario names.
-SCENARIOS = ("steps", "noise")
+SCENARIOS = ("steps", "noise", "noise-paper")
+#: The scenarios with random processes and sensor noise.
+NOISY = ("noise", "noise-paper")
 
 #: Order of the steps of the step test.
 STEP_ORDER = ("X_fR", "T_hot", "q_f", "X0", "d_f")
 
 #: Random processes of the noise test, in seed-stream order.
 PROCESSES = ("T_hot", "q_f", "X0", "d_f", "T_amb", "W_amb", "X")
+#: The processes of each noisy scenario.
+SCENARIO_PROCESSES = {"noise": PROCESSES, "noise-paper": ("T_hot", "X")}
 
 
 def ou_process(n: int, sd: float, tc: float, rng: np.random.Generator,
@@ -122,12 +132,14 @@ def scenario_deviations(name: str, times, p: PlantParameters, seed: int = 0) -> 
     out["dT_amb"] = np.zeros(n)
     out["dW_amb"] = np.zeros(n)
     out["dX"] = np.zeros(n)
-    if name == "noise":
+    if name in NOISY:
         z = {}
         for i, var in enumerate(PROCESSES):
             rng = np.random.default_rng([int(seed), 100 + i])
             z[var] = ou_process(n, getattr(s, f"sd_{var}_proc"), getattr(s, f"tc_{var}_proc"),
                                 rng)
+            if var not in SCENARIO_PROCESSES[name]:
+                z[var] = np.zeros(n)
         out["dT_hot"] += z["T_hot"]
         out["dq_f"] += z["q_f"]
         out["dX0"] += z["X0"]
@@ -144,7 +156,7 @@ def scenario_table(name: str, op: OperatingPoint, p: PlantParameters, seed: int 
 
     Parameters
     ----------
-    name : ``"steps"`` or ``"noise"``.
+    name : ``"steps"``, ``"noise"`` or ``"noise-paper"``.
     op : operating point (nominal disturbances and X_fR).
     p : plant parameters (step sizes, processes, nominal d_f).
     seed : seed of the noise test's processes.
