@@ -291,7 +291,7 @@ class NMPC:
         m, d = self.m, self.m.dryer
         t0 = m.time.first()
         out = [d.T_t[t0], d.X_f[t0], d.a_c[t0], d.a_f[t0], m.u_prev["a_c"], m.u_prev["a_f"],
-               m.X_fR, d.K_f, d.K_T, d.gamma1]
+               m.X_fR, d.K_f, d.K_T, d.gamma1, d.tau]
         out += [d.X_hist[t] for t in m.time if t < t0 + d.t_d - 1e-6]
         out += [getattr(d, name)[t0] for name in HELD]
         return out + self.link.held_vars(m)
@@ -309,6 +309,7 @@ class NMPC:
             "K_f": kept.primal_indices([d.K_f])[0],
             "K_T": kept.primal_indices([d.K_T])[0],
             "gamma1": kept.primal_indices([d.gamma1])[0],
+            "tau": kept.primal_indices([d.tau])[0],
             "u": np.array([[kept.primal_indices([m.u[i, k]])[0] for i in FLAPS]
                            for k in m.moves]),
             "u_s": kept.primal_indices([m.ss.a_c[0], m.ss.a_f[0]]),
@@ -396,6 +397,7 @@ class NMPC:
             x[ix[name]] = disturbances[name]
         x[ix["X0"]] = estimates["X0"]
         x[ix["X_bias"]] = estimates.get("X_bias", 0.0)
+        x[ix["tau"]] = estimates.get("tau", self.params.dryer.tau)
         self.link.load(x, positions, u_prev)
 
     def _solution_target(self) -> dict:

@@ -83,6 +83,13 @@ class MHEConfig:
         moisture bias X_bias entering the cyclone, a random walk).
     sigma_bias0 : arrival-cost deviation of X_bias at the window start, %.
     sigma_dbias : per-sample random-walk deviation of X_bias, %.
+    bias_filter_s : time constant of a first-order filter on the X_bias
+        estimate handed to the NMPC, s (0: none); unit gain, so the loop
+        stays offset-free.
+
+    The parameters estimated are those named in ``sigma_theta``: by default
+    gamma1, K_f and K_T (the paper's); ``("tau", s)`` adds the cyclone lag
+    with a random-walk deviation of s seconds per execution.
     """
 
     N: int = 24
@@ -98,6 +105,7 @@ class MHEConfig:
     disturbance: str = "paper"
     sigma_bias0: float = 0.05
     sigma_dbias: float = 0.05
+    bias_filter_s: float = 0.0
 
     def __post_init__(self):
         if self.disturbance not in DISTURBANCE_MODELS:
@@ -135,6 +143,9 @@ class MHE:
                  dryer_cfg: DryerConfig = DryerConfig()):
         self.params = params
         self.cfg = cfg
+        #: the parameters estimated: those with a random-walk deviation
+        self.theta = tuple(n for n, _ in cfg.sigma_theta)
+        self._bias_out = 0.0
         self.dryer_cfg = dryer_cfg
         self.m = self._build()
         d, m = self.m.dryer, self.m
@@ -184,7 +195,7 @@ class MHE:
         m.y_meas = pyo.Var(OUTPUTS, m.samples, initialize=0.0, doc="measurements in the window")
         m.y_weight = pyo.Var(OUTPUTS, m.samples, initialize=1.0,
                              doc="1, or 0 for a measurement left out (screening)")
-        m.prior_names = pyo.Set(initialize=("T_t", "X_f", "X0") + THETA
+        m.prior_names = pyo.Set(initialize=("T_t", "X_f", "X0") + self.theta
                                 + (("X_bias",) if cfg.bias else ()), ordered=True)
         m.prior = pyo.Var(m.prior_names, initialize=0.0, doc="arrival-cost priors")
         # free: initial states, X0 per sample, the parameters
@@ -192,7 +203,7 @@ class MHE:
         d.X_f[t0].unfix()
         for t in m.time:
             d.X0[t].unfix()
-        for n in THETA:
+        for n in self.theta:
             getattr(d, n).unfix()
         if cfg.bias:
             for t in m.time:
@@ -216,7 +227,7 @@ class MHE:
             + ((d.X_f[t0] / u.percent - m.prior["X_f"]) / cfg.sigma_X_f) ** 2
             + ((d.X0[ends[0]] / u.percent - m.prior["X0"]) / cfg.sigma_X0) ** 2
             + sum(((getattr(d, n) / u.get_units(getattr(d, n)) - m.prior[n]) / sth[n]) ** 2
-                  for n in THETA)))
+                  for n in self.theta)))
         m.cost_dX0 = pyo.Expression(expr=sum(
             ((d.X0[ends[j]] - d.X0[ends[j - 1]]) / u.percent / cfg.sigma_dX0) ** 2
             for j in range(1, len(ends))) if cfg.X0_per_sample else 0.0)
@@ -235,7 +246,7 @@ class MHE:
         """
         p = self.params
         est = {"X0": p.operating.X0, "gamma1": p.dryer.gamma1, "K_f": p.dryer.K_f,
-               "K_T": p.dryer.K_T}
+               "K_T": p.dryer.K_T, "tau": p.dryer.tau}
         ss = steady_values(solve_steady_state(p, self.dryer_cfg, inputs={**inputs, "X0": est["X0"]}).ss)
         apply_values(self.m.dryer, ss)
         d = self.m.dryer
@@ -249,8 +260,9 @@ class MHE:
         self._X = TimedValues(ss["X"])
         self.time = -5.0
         self._priors = {"T_t": ss["T_t"], "X_f": measurement["X_f"], "X0": est["X0"],
-                        "gamma1": est["gamma1"], "K_f": est["K_f"], "K_T": est["K_T"],
+                        **{n: est[n] for n in self.theta},
                         **({"X_bias": 0.0} if self.cfg.bias else {})}
+        self._bias_out = 0.0
         self._started = True
 
     def update(self, measurement: dict, inputs_last: dict) -> MHEResult:
@@ -304,16 +316,25 @@ class MHE:
             # arrival cost of the next execution: estimates at the next window start
             self._priors = {"T_t": d.T_t[t1].value, "X_f": d.X_f[t1].value,
                             "X0": d.X0[m.time.at(5)].value,
-                            **{n: getattr(d, n).value for n in THETA},
+                            **{n: getattr(d, n).value for n in self.theta},
                             **({"X_bias": d.X_bias[m.time.at(5)].value} if self.cfg.bias
                                else {})}
         else:
             self.kept.forget_duals()
         return MHEResult(state={"T_t": d.T_t[t_end].value, "X_f": d.X_f[t_end].value},
                          estimates={"X0": d.X0[t_end].value,
-                                    **{n: getattr(d, n).value for n in THETA},
-                                    "X_bias": d.X_bias[t_end].value},
+                                    **{n: getattr(d, n).value for n in THETA + ("tau",)},
+                                    "X_bias": self._filtered_bias(d.X_bias[t_end].value,
+                                                                  stats.success)},
                          stats=stats, success=stats.success, flags=flags)
+
+    def _filtered_bias(self, raw: float, fresh: bool) -> float:
+        """X_bias handed to the NMPC: first-order filtered over ``bias_filter_s`` (0: raw)."""
+        tc = self.cfg.bias_filter_s
+        if fresh:
+            a = float(np.exp(-5.0 / tc)) if tc > 0 else 0.0
+            self._bias_out = a * self._bias_out + (1.0 - a) * float(raw)
+        return self._bias_out
 
     def X_history(self, offsets: np.ndarray) -> np.ndarray:
         """Estimated X (%) at the given seconds before now (for the NMPC's delay)."""
