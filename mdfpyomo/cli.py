@@ -191,6 +191,7 @@ def _add_loop(sub) -> None:
                    help="; ".join(f"{name}: {row.help}" for name, row in METHODS.items())
                    + " (docs/compensation.md, docs/mip.md; default perfect)")
     _add_compensation_options(p)
+    _add_estimator(p)
     p.add_argument("--scenario", choices=("steps", "noise", "noise-paper"), default="steps",
                    help="disturbance scenario of the plant (default: steps)")
     p.add_argument("--duration", type=number, default=None, metavar="S",
@@ -232,6 +233,13 @@ def _add_loop(sub) -> None:
     p.set_defaults(func=_run_loop)
 
 
+def _add_estimator(p) -> None:
+    p.add_argument("--estimator", choices=("offset-free", "paper"), default="offset-free",
+                   help="the MHE: offset-free (default: X0, gamma1, K_f, K_T, the cyclone lag "
+                        "tau and a moisture bias before the cyclone) or paper (X0, gamma1, "
+                        "K_f, K_T only); docs/closed-loop.md")
+
+
 def _run_loop(args) -> int:
     # the options are checked before the loop's imports and work
     if args.duration is not None and args.duration < 10:
@@ -244,9 +252,12 @@ def _run_loop(args) -> int:
     comp, controller = _compensation(args)
     params = with_overrides(load_parameters(args.params or DEFAULT_CONTROLLER_PARAMS), controller)
     _check_tanh(args, params)
+    from mdfpyomo.estimation.mhe import MHEConfig
+
     cfg = LoopConfig(method=args.method, scenario=args.scenario, duration=args.duration,
                      seed=args.seed, progress=not args.quiet, faults=faults, fault_sizes=sizes,
-                     compensation=comp, mip=_mip_config(args), tanh_tau=args.tanh_tau)
+                     compensation=comp, mip=_mip_config(args), tanh_tau=args.tanh_tau,
+                     mhe=MHEConfig.named(args.estimator))
     result = run_loop(cfg, params)
     out = write_run(result, args.out, title=f"{args.method}, {args.scenario}")
     m = result.metrics
@@ -388,6 +399,7 @@ def _add_study(sub) -> None:
     p.add_argument("--params", metavar="FIT.toml", type=input_file("parameter file"),
                    help="controller model parameters (default: data/parameters/fitted_pde.toml)")
     _add_compensation_options(p)
+    _add_estimator(p)
     add_out(p, "DIR", "study folder", folder=True,
             files=("table.csv", "table.md", "figure.png", "gap.png", "study.json"))
     add_quiet(p)
@@ -402,6 +414,8 @@ def _run_study(args) -> int:
     if args.workers is not None and args.workers < 0:
         raise UsageError(f"--workers must be 0 or more, got {args.workers}")
     comp, controller = _compensation(args)
+    if args.estimator != "offset-free":
+        controller["estimator"] = args.estimator
     from mdfpyomo.loop.tables import run_table
 
     params = args.params or DEFAULT_CONTROLLER_PARAMS

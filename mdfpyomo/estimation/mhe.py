@@ -1,11 +1,11 @@
-"""Moving-horizon estimator: states, X0, gamma1, K_f and K_T from the last N samples.
+"""Moving-horizon estimator: states, X0, a moisture bias, gamma1, K_f, K_T and tau from the last N samples.
 
 Over the window [t_k - 5 N, t_k] (N + 1 sample points j = 0..N), with the
 logged flap positions and measured disturbances as fixed inputs::
 
     min  sum_{j=0}^{N} sum_{y in X_f, T_in, F_in, T_out} w_yj ((y_j^meas - y(t_j)) / sigma_y)^2
        + ((T_t(t_0) - T_t^prior) / sigma_T_t)^2 + ((X_f(t_0) - X_f^prior) / sigma_X_f)^2
-       + sum_{theta in gamma1, K_f, K_T} ((theta - theta^prior) / sigma_theta)^2
+       + sum_{theta in gamma1, K_f, K_T, tau} ((theta - theta^prior) / sigma_theta)^2
        + ((X0_0 - X0^prior) / sigma_X0)^2 + sum_{j=1}^{N-1} ((X0_j - X0_{j-1}) / sigma_dX0)^2
        [+ ((b_0 - b^prior) / sigma_bias0)^2 + sum_{j=1}^{N-1} ((b_j - b_{j-1}) / sigma_dbias)^2]
     s.t. the dryer block (4)-(16) over the window           (mdfpyomo.model)
@@ -20,9 +20,15 @@ is pinned by it), and it reacts within the cyclone lag, while gamma1 is
 constant over the window.  ``"paper"`` estimates the paper's set (X0,
 gamma1, K_f, K_T) alone, X_bias held at 0.
 
-- X0 is piecewise constant per sample with a rate penalty (a random walk);
-  gamma1, K_f and K_T are constant over the window and tied to their
-  previous estimate (a random walk between executions).
+The default also estimates the cyclone lag tau (a random walk of 0.5 s per
+execution): the loop is robust only if the controller's lag follows the
+plant's (docs/closed-loop.md, "Robustness"); a fit gives tau with an
+interval and across logs it spreads by a third.  ``MHEConfig.named("paper")``
+is the paper's estimator, for comparison (``loop --estimator paper``).
+
+- X0 (and X_bias) are piecewise constant per sample with a rate penalty (a
+  random walk); gamma1, K_f, K_T and tau are constant over the window and
+  tied to their previous estimate (a random walk between executions).
 - The arrival cost is updated every execution: its priors are the previous
   execution's estimates at the new window start (states and X0) and its
   last parameter estimates.  The weights are fixed (``MHEConfig``).
@@ -63,6 +69,14 @@ INPUT_NAMES = ("a_c", "a_f", "q_f", "T_amb", "W_amb", "T_hot")
 THETA = ("gamma1", "K_f", "K_T")
 #: Disturbance models of the MHE (``MHEConfig.disturbance``).
 DISTURBANCE_MODELS = ("paper", "bias")
+#: Named estimators (``MHEConfig.named``, ``loop --estimator``): the default
+#: (the moisture bias and the cyclone lag estimated too, docs/closed-loop.md
+#: "Robustness") and the paper's set (X0, gamma1, K_f, K_T), for comparison.
+ESTIMATORS = {
+    "offset-free": {},
+    "paper": {"disturbance": "paper",
+              "sigma_theta": (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003))},
+}
 
 
 @dataclass(frozen=True)
@@ -96,13 +110,13 @@ class MHEConfig:
     sigma_y: tuple = tuple(MEASUREMENT_NOISE_STD.items())
     sigma_T_t: float = 0.5
     sigma_X_f: float = 0.2
-    sigma_theta: tuple = (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003))
+    sigma_theta: tuple = (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003), ("tau", 0.5))
     sigma_X0: float = 0.1
     sigma_dX0: float = 0.2
     max_cpu_time: float = 4.0
     X0_per_sample: bool = True
     screen: ScreenConfig = ScreenConfig()
-    disturbance: str = "paper"
+    disturbance: str = "bias"
     sigma_bias0: float = 0.05
     sigma_dbias: float = 0.05
     bias_filter_s: float = 0.0
@@ -111,6 +125,13 @@ class MHEConfig:
         if self.disturbance not in DISTURBANCE_MODELS:
             raise ValueError(f"unknown MHE disturbance model {self.disturbance!r}; use "
                              f"{' or '.join(DISTURBANCE_MODELS)}")
+
+    @classmethod
+    def named(cls, name: str) -> "MHEConfig":
+        """A named estimator (:data:`ESTIMATORS`): ``offset-free`` or ``paper``."""
+        if name not in ESTIMATORS:
+            raise ValueError(f"unknown estimator {name!r}; use {' or '.join(ESTIMATORS)}")
+        return cls(**ESTIMATORS[name])
 
     @property
     def bias(self) -> bool:

@@ -134,7 +134,8 @@ def run_one(spec: dict):
     (TOML path), compensation (:func:`dataclasses.asdict` of a
     CompensationConfig); optionally ``f_s`` (the controller's band, %, over
     the parameter file's), ``overrides`` (controller parameter name ->
-    value), ``mhe`` (MHEConfig fields) and ``tanh_tau``; and for a variant,
+    value), ``estimator`` (a name of :data:`mdfpyomo.estimation.mhe.ESTIMATORS`)
+    and ``tanh_tau``; and for a variant,
     ``loop_method`` (the runner's method when the label differs) and
     ``mip`` (MIPConfig fields).
     """
@@ -150,7 +151,7 @@ def run_one(spec: dict):
     comp = CompensationConfig(windup=WindupConfig(**c["windup"]),
                               deadband=DeadbandConfig(**c["deadband"]))
     mip = MIPConfig(**spec["mip"]) if "mip" in spec else MIPConfig()
-    estimator = {"mhe": MHEConfig(**spec["mhe"])} if "mhe" in spec else {}
+    estimator = ({"mhe": MHEConfig.named(spec["estimator"])} if "estimator" in spec else {})
     cfg = LoopConfig(method=spec.get("loop_method", spec["method"]), scenario=spec["scenario"],
                      seed=spec["seed"], duration=spec["duration"], progress=False,
                      compensation=comp, mip=mip, **estimator,
