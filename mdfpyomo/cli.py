@@ -349,16 +349,20 @@ def _faults(args):
 
 def _run_robustness(args, params, comp, controller, methods) -> int:
     """``study robustness``: the family of controller models x methods."""
-    from mdfpyomo.loop.robustness import DEFAULT_METHODS, run_robustness
+    from mdfpyomo.loop.robustness import DEFAULT_METHODS, VARIANTS, run_robustness
 
     unknown = [m for m in (methods or ()) if m not in METHODS]
     if unknown:
         raise UsageError(f"--methods: unknown method {unknown[0]!r}; use {', '.join(METHODS)}")
     if args.seeds not in (None, 1):
         raise UsageError("--seeds: the robustness study runs seed 0 (the paper's step test)")
+    bad = [v for v in (args.variants or ()) if v not in VARIANTS]
+    if bad:
+        raise UsageError(f"--variants: unknown variant {bad[0]!r}; use {', '.join(VARIANTS)}")
     s = run_robustness(args.out, params, comp, methods=methods or DEFAULT_METHODS,
                        duration=args.duration, workers=args.workers, scheduler=args.scheduler,
-                       progress=lambda line: print(line, flush=True), controller=controller)
+                       progress=lambda line: print(line, flush=True), controller=controller,
+                       variants=tuple(args.variants or VARIANTS))
     print(Path(args.out, "table.md").read_text())
     print(f"wrote {args.out}/table.csv, table.md, figure.png, study.json; wall time "
           f"{s['wall_s']:.0f} s on {s['workers'] or 1} worker(s) ({s['where']})")
@@ -384,6 +388,11 @@ def _add_study(sub) -> None:
     p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
                    help="run only these of the table's methods (default all; robustness: "
                         "perfect nocomp mpc-windup, and any --method of `loop`)")
+    p.add_argument("--variants", nargs="+", default=None, metavar="VARIANT",
+                   help="robustness only: these controller models (default all: fitted, "
+                        "'tau x0.5', 'tau x0.75', 'tau x1.5', 'tau x2', 'K_f -5%%', 'K_f +5%%', "
+                        "'gamma1 -10%%', 'gamma1 +10%%', 'K_T -5%%', 'K_T +5%%', joint-slow, "
+                        "joint-fast, nominal)")
     p.add_argument("--seeds", type=int, default=None, metavar="N",
                    help="seeds 0..N-1: of table2 the noise (default 5); of table1 and mip "
                         "the step times, seed 0 the paper's test and N >= 1 moved step "
@@ -424,6 +433,8 @@ def _run_study(args) -> int:
     methods = tuple(args.methods) if args.methods else None
     if args.table == "robustness":
         return _run_robustness(args, params, comp, controller, methods)
+    if args.variants:
+        raise UsageError("--variants applies to the robustness study only")
     try:
         check_methods(args.table, methods)
     except ValueError as exc:
