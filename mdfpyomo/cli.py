@@ -188,7 +188,9 @@ def _add_fit(sub) -> None:
 def _add_loop(sub) -> None:
     p = sub.add_parser("loop", help="run MHE + NMPC in closed loop against the plant")
     p.add_argument("--method", choices=LOOP_METHODS, default="perfect",
-                   help="; ".join(f"{name}: {row.help}" for name, row in METHODS.items())
+                   help="; ".join(f"{name}: {row.help}"
+                                  + (f" (--set {', '.join(row.settings)})" if row.settings else "")
+                                  for name, row in METHODS.items())
                    + " (docs/compensation.md, docs/mip.md; default perfect)")
     _add_compensation_options(p)
     _add_estimator(p)
