@@ -1,0 +1,355 @@
+"""Stiction from OP and PV: the process fitted with and without the valve's model (1).
+
+Valve (model (1) of the paper, in OP units)::
+
+    x(k) = x(k-1)   if |u(k) - x(k-1)| <= f_s        (stuck)
+    x(k) = u(k)     otherwise                         (slips to the command)
+
+with u = OP and x(-1) = u(0) + s0 f_s, s0 in {-1/2, 0, 1/2} (the unknown
+position at the log's start, inside the band).  f_s = 0 is a linear valve.
+
+Process (discrete, sample k, dead time d samples), output-error form:
+
+    self-regulating (FOPDT): z(k) = a z(k-1) + (1 - a) x(k - 1 - d),  PV^(k) = K z(k) + c0
+    integrating:             z(k) = z(k-1) + ts x(k - 1 - d),          PV^(k) = K z(k) + c0 + c1 k
+
+(c1 k: the unmeasured inflow's imbalance).  The residual r = PV - PV^ is taken
+as AR(1) noise, so the fit minimises the whitened residual
+e(k) = r(k) - rho r(k-1) (a prediction-error fit with noise model 1 / (1 - rho q^-1);
+rho -> 1 is the fit of the differenced data, which slow unmeasured disturbances
+of real loops need)::
+
+    SSE(f_s) = min over (s0, a, d, rho; K, c0, c1) of sum_k e(k)^2
+
+(a, d, rho, s0 on grids; K, c0, c1 by linear least squares at every grid point).
+
+Detection score: the log-likelihood ratio of the Gaussian fits per sample,
+
+    score = 100 ln(SSE(0) / min_{f_s} SSE(f_s))      (>= 0; % of residual variance, roughly)
+
+normalised per sample so that loops of different lengths compare; ``sticky``
+is score > :data:`THRESHOLD` (docs/stiction-id.md: chosen on synthetic loops and the
+development set).  The interval of f_s is the profile-likelihood interval
+{f_s : N ln(SSE(f_s) / SSE_min) <= chi2_1(level)} (Wilks, chi-square with one degree of
+freedom; N the samples fitted).  The grid optimum is then refined in Pyomo with the
+smoothed model (2)-(3) (:mod:`mdfpyomo.loopid.pyomo_fit`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.signal import lfilter
+from scipy.stats import chi2
+
+from mdfpyomo.loopid.reader import LoopLog
+
+#: Default detection threshold of the score (docs/stiction-id.md).
+THRESHOLD = 2.0
+#: Kinds of process model.
+PROCESS_KINDS = ("fopdt", "integrating")
+
+
+@dataclass(frozen=True)
+class IdentConfig:
+    """Grids and options of the identification.
+
+    Attributes
+    ----------
+    n_fs : points of the coarse f_s grid (geometric, plus f_s = 0).
+    fs_min : smallest f_s of the grid, % of OP span.
+    fs_max_frac : largest f_s as a fraction of OP's range in the log.
+    lags : time constants T / ts of the FOPDT, samples.
+    delays : dead times d, samples.
+    rhos : AR(1) coefficients of the noise model.
+    starts : x(-1) - u(0) in units of f_s.
+    level : confidence level of the f_s interval.
+    threshold : score above which a loop is sticky.
+    refine : refine f_s in Pyomo with the smoothed model (2)-(3).
+    process : ``auto`` (by the tag's kind letter, L -> integrating, else by fit),
+        ``fopdt`` or ``integrating``.
+    """
+
+    n_fs: int = 200
+    fs_min: float = 0.02
+    fs_max_frac: float = 0.6
+    lags: tuple = (0.5, 1.0, 2.0, 3.5, 6.0, 10.0, 16.0, 25.0, 40.0, 70.0, 120.0)
+    delays: tuple = (0, 1, 2, 3, 5, 8, 12, 18)
+    rhos: tuple = (0.0, 0.5, 0.8, 0.9, 0.95, 0.98, 0.995)
+    starts: tuple = (-0.5, 0.0, 0.5)
+    level: float = 0.95
+    threshold: float = THRESHOLD
+    refine: bool = True
+    process: str = "auto"
+
+    def __post_init__(self):
+        if self.process not in ("auto",) + PROCESS_KINDS:
+            raise ValueError(f"unknown process {self.process!r}")
+
+
+@dataclass
+class Identification:
+    """The result for one loop (units: f_s in % of OP span).
+
+    Attributes
+    ----------
+    process : ``fopdt`` or ``integrating``.
+    score : detection score (module docstring).
+    sticky : score > threshold.
+    f_s, f_s_lo, f_s_hi : estimate and profile-likelihood interval, % of OP span.
+    sse0, sse1 : SSE of the fits without and with stiction.
+    params : the fit with stiction: K, a or T_s, d, rho, s0, c.
+    profile : (f_s grid in % of span, SSE) of the profile.
+    pv_sim, x_sim : simulated PV (output-error, without the noise model) and valve
+        position of the fit with stiction, over the whole segment.
+    pv_lin : simulated PV of the fit without stiction.
+    span : OP span, OP units.
+    n : samples fitted.
+    wall_s : time of the identification, s.
+    method : ``grid`` or ``grid+pyomo``.
+    """
+
+    process: str
+    score: float
+    sticky: bool
+    f_s: float
+    f_s_lo: float
+    f_s_hi: float
+    sse0: float
+    sse1: float
+    params: dict
+    profile: tuple
+    pv_sim: np.ndarray
+    x_sim: np.ndarray
+    pv_lin: np.ndarray
+    span: float
+    n: int
+    wall_s: float = 0.0
+    method: str = "grid"
+    notes: list = field(default_factory=list)
+
+
+def op_span(op: np.ndarray) -> tuple[float, float]:
+    """(low, span) of OP: 0..100 if OP lies in -5..105 % (a valve in %), else its range.
+
+    Why: the historian's OP is % of valve travel for a valve; a loop whose OP is
+    outside 0..100 (a cascade master's output in engineering units) has no span
+    to refer to but its own range.
+    """
+    if op.min() >= -5.0 and op.max() <= 105.0:
+        return 0.0, 100.0
+    return float(op.min()), float(max(np.ptp(op), 1e-9))
+
+
+def stick_slip(u: np.ndarray, f_s: float, x0: float) -> np.ndarray:
+    """Model (1) played over the commands ``u`` from position ``x0`` (OP units).
+
+    The exact model as the plant's (mdfpyomo.plant is not imported here, layering);
+    the strict ``>`` keeps a command exactly f_s away stuck, as the plant does.
+    """
+    x = np.empty_like(u)
+    pos = x0
+    for k, uk in enumerate(u):
+        if abs(uk - pos) > f_s:
+            pos = uk
+        x[k] = pos
+    return x
+
+
+def _response(x: np.ndarray, kind: str, lag: float, d: int, ts: float) -> np.ndarray:
+    """z of the module docstring for the position x (steady start)."""
+    xd = np.concatenate([np.full(d + 1, x[0]), x[:len(x) - d - 1]])
+    if kind == "fopdt":
+        a = math.exp(-1.0 / lag)
+        z, _ = lfilter([1 - a], [1, -a], xd - x[0], zi=[0.0])
+        return z + x[0]
+    return np.cumsum(xd - x[0]) * ts
+
+
+def _regressors(z: np.ndarray, kind: str) -> np.ndarray:
+    n = len(z)
+    cols = [z, np.ones(n)]
+    if kind == "integrating":
+        cols.append(np.arange(n) / n)
+    return np.column_stack(cols)
+
+
+class _Fitter:
+    """The inner fit at one f_s: min over s0, lag, d, rho of the whitened SSE."""
+
+    def __init__(self, u, y, ts, kind, cfg: IdentConfig):
+        self.u, self.y, self.ts, self.kind, self.cfg = u, y, ts, kind, cfg
+        self.rhos = np.asarray(cfg.rhos, dtype=float)
+        self.skip = max(cfg.delays) + 1
+        self.lags = cfg.lags if kind == "fopdt" else (math.inf,)
+
+    def best(self, f_s: float):
+        """(sse, params) of the best fit with band f_s (OP units)."""
+        best = (math.inf, None)
+        starts = self.cfg.starts if f_s > 0 else (0.0,)
+        for s0 in starts:
+            x = stick_slip(self.u, f_s, self.u[0] + s0 * f_s) if f_s > 0 else self.u
+            sse, theta = self._fit_all(x)
+            r, j = np.unravel_index(int(np.argmin(sse)), sse.shape)
+            if sse[r, j] < best[0]:
+                lag, d = self.combos[j]
+                best = (float(sse[r, j]), {"s0": s0, "lag": lag, "d": d,
+                                           "rho": float(self.rhos[r]),
+                                           "theta": theta[r, j].tolist(), "f_s": f_s})
+        return best
+
+    @property
+    def combos(self) -> list:
+        return [(lag, d) for lag in self.lags for d in self.cfg.delays]
+
+    def _fit_all(self, x: np.ndarray):
+        """Whitened least squares for every (lag, d) and rho at once: sse[rho, combo].
+
+        With W = [z(k), 1, (k / n), y(k)] and W' its lag the whitened data are
+        W - rho W'; their Gram matrix is G11 - rho (G10 + G01) + rho^2 G00, so one
+        product of the stacked columns of every (lag, d) serves all of them.
+        """
+        n, skip = len(self.y), self.skip
+        cols = []
+        for lag in self.lags:
+            z_0 = _response(x, self.kind, lag, 0, self.ts)
+            for d in self.cfg.delays:
+                # a dead time shifts the steady-start response
+                cols.append(np.concatenate([np.full(d, z_0[0]), z_0[:n - d]]) if d else z_0)
+        Z = np.column_stack(cols)
+        fixed = [np.ones(n)] + ([np.arange(n) / n] if self.kind == "integrating" else [])
+        F = np.column_stack(fixed + [self.y])
+        J, q = Z.shape[1], F.shape[1]
+        B = np.column_stack([Z[skip + 1:], Z[skip:-1], F[skip + 1:], F[skip:-1]])
+        G = B.T @ B
+        jj = np.arange(J)[:, None]
+        cur = np.concatenate([jj, 2 * J + np.arange(q)[None].repeat(J, 0)], axis=1)
+        lagged = np.concatenate([J + jj, 2 * J + q + np.arange(q)[None].repeat(J, 0)], axis=1)
+        G11 = G[cur[:, :, None], cur[:, None, :]]
+        G10 = G[cur[:, :, None], lagged[:, None, :]]
+        G00 = G[lagged[:, :, None], lagged[:, None, :]]
+        r = self.rhos[:, None, None, None]
+        Gr = G11[None] - r * (G10 + G10.transpose(0, 2, 1))[None] + r ** 2 * G00[None]
+        p = q                          # regressors: z and the fixed columns but y
+        A, b, yy = Gr[..., :p, :p], Gr[..., :p, p], Gr[..., p, p]
+        ridge = 1e-12 * np.trace(A, axis1=-2, axis2=-1)[..., None, None] * np.eye(p)
+        theta = np.linalg.solve(A + ridge, b[..., None])[..., 0]
+        sse = yy - np.einsum("rjp,rjp->rj", theta, b)
+        return np.maximum(sse, 0.0), theta
+
+    def simulate(self, p: dict) -> tuple[np.ndarray, np.ndarray]:
+        """(PV^, x) of the fit ``p`` (output error, no noise model)."""
+        f_s = p["f_s"]
+        x = stick_slip(self.u, f_s, self.u[0] + p["s0"] * f_s) if f_s > 0 else self.u.copy()
+        z = _response(x, self.kind, p["lag"], p["d"], self.ts)
+        pv = _regressors(z, self.kind) @ np.asarray(p["theta"])
+        return pv, x
+
+    @property
+    def n(self) -> int:
+        return len(self.y) - self.skip - 1
+
+
+def choose_process(log: LoopLog, cfg: IdentConfig) -> str:
+    """``integrating`` for a level loop (kind L), ``fopdt`` for F, P, PD, T; else by fit."""
+    if cfg.process != "auto":
+        return cfg.process
+    if log.kind == "L":
+        return "integrating"
+    if log.kind in ("F", "P", "PD", "T", "FD", "TD"):
+        return "fopdt"
+    return "by-fit"
+
+
+def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
+    """Fit the loop with and without stiction; the score, f_s and its interval.
+
+    Parameters
+    ----------
+    log : the loop (:func:`mdfpyomo.loopid.reader.read_loop`).
+    cfg : grids and options.
+
+    Returns
+    -------
+    Identification (f_s in % of OP span).
+    """
+    t0 = time.perf_counter()
+    low, span = op_span(log.op)
+    u = log.op.astype(float)
+    y = log.pv.astype(float)
+    kind = choose_process(log, cfg)
+    kinds = PROCESS_KINDS if kind == "by-fit" else (kind,)
+    runs = {}
+    for k in kinds:
+        fitter = _Fitter(u, y, log.ts, k, cfg)
+        runs[k] = (fitter, _profile(fitter, u, span, cfg))
+    # the integrator has one more parameter (c1): a BIC penalty of ln N
+    kind = min(kinds, key=lambda k: runs[k][0].n * math.log(max(min(runs[k][1].values(),
+                                                                    key=lambda v: v[0])[0],
+                                                                1e-300))
+               + (math.log(runs[k][0].n) if k == "integrating" else 0.0))
+    fitter, prof = runs[kind]
+    sse0, p0 = prof[0.0]
+    keys = sorted(prof)
+    sse = np.array([prof[k][0] for k in keys])
+    fs = np.array(keys)
+    ib = int(np.argmin(sse))
+    sse1, p1 = sse[ib], prof[keys[ib]][1]
+    n = fitter.n
+    score = 100.0 * math.log(sse0 / sse1) if sse1 > 0 else math.inf
+    lo, hi_i = _profile_interval(fs, sse, n, ib, cfg.level)
+    res = Identification(
+        process=kind, score=score, sticky=score > cfg.threshold,
+        f_s=100 * fs[ib] / span, f_s_lo=100 * lo / span, f_s_hi=100 * hi_i / span,
+        sse0=float(sse0), sse1=float(sse1), params=p1, profile=(100 * fs / span, sse),
+        pv_sim=fitter.simulate(p1)[0], x_sim=fitter.simulate(p1)[1],
+        pv_lin=fitter.simulate(p0)[0], span=span, n=n)
+    if cfg.refine and fs[ib] > 0:
+        from mdfpyomo.loopid.pyomo_fit import refine
+
+        refine(res, fitter, cfg)
+    res.sticky = res.score > cfg.threshold
+    res.wall_s = time.perf_counter() - t0
+    return res
+
+
+def _profile(fitter: _Fitter, u: np.ndarray, span: float, cfg: IdentConfig) -> dict:
+    """f_s (OP units) -> (SSE, params): a geometric grid, then 7 points about its best."""
+    hi = max(cfg.fs_max_frac * np.ptp(u), 2 * cfg.fs_min * span / 100)
+    prof = {0.0: fitter.best(0.0)}
+    for f in np.geomspace(cfg.fs_min * span / 100, hi, cfg.n_fs):
+        prof[float(f)] = fitter.best(float(f))
+    keys = sorted(prof)
+    kbest = min(keys, key=lambda k: prof[k][0])
+    i = keys.index(kbest)
+    if kbest > 0:
+        lo_n, hi_n = keys[max(i - 1, 1)], keys[min(i + 1, len(keys) - 1)]
+        for f in np.geomspace(lo_n, hi_n, 9)[1:-1]:
+            prof[float(f)] = fitter.best(float(f))
+    return prof
+
+
+def _profile_interval(fs, sse, n, ib, level):
+    """The f_s where N ln(SSE / SSE_min) crosses chi2_1(level), either side of the optimum."""
+    crit = chi2.ppf(level, 1)
+    stat = n * np.log(sse / sse[ib])
+    lo = fs[0]
+    for j in range(ib, -1, -1):
+        if stat[j] > crit:
+            lo = _cross(fs[j], fs[j + 1], stat[j], stat[j + 1], crit)
+            break
+    hi = math.inf
+    for j in range(ib, len(fs)):
+        if stat[j] > crit:
+            hi = _cross(fs[j - 1], fs[j], stat[j - 1], stat[j], crit)
+            break
+    return lo, hi
+
+
+def _cross(f0, f1, s0, s1, crit):
+    if s1 == s0:
+        return 0.5 * (f0 + f1)
+    return float(f0 + (crit - s0) * (f1 - f0) / (s1 - s0))
