@@ -4,7 +4,8 @@ Sub-commands: ``simulate`` (a plant log from the grey-box model or the PDE
 plant), ``fit`` (least-squares fit of the model to a log,
 :mod:`mdfpyomo.estimation.cli`), ``loop`` (MHE + NMPC in closed loop, with
 a stiction compensation method), ``study`` (the paper's Tables I and II
-through dask, :mod:`mdfpyomo.loop.tables`) and ``doctor`` (checks the
+through dask, :mod:`mdfpyomo.loop.tables`), ``stiction`` (valve stiction and f_s
+from OP/PV/SP loop logs, :mod:`mdfpyomo.loopid.cli`) and ``doctor`` (checks the
 installation, :mod:`mdfpyomo.doctor`). Other studies live in ``studies/``
 (``python studies/NAME/run.py``); the library never imports them.
 
@@ -386,6 +387,12 @@ def _run_study(args) -> int:
     return 0
 
 
+def _add_stiction(sub) -> None:
+    from mdfpyomo.loopid.cli import add_parser
+
+    add_parser(sub)
+
+
 def _add_doctor(sub) -> None:
     from mdfpyomo.doctor import add_parser
 
@@ -403,6 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_fit(sub)
     _add_loop(sub)
     _add_study(sub)
+    _add_stiction(sub)
     _add_doctor(sub)
     return parser
 

@@ -5,7 +5,7 @@ Valve (model (1) of the paper, in OP units)::
     x(k) = x(k-1)   if |u(k) - x(k-1)| <= f_s        (stuck)
     x(k) = u(k)     otherwise                         (slips to the command)
 
-with u = OP and x(-1) = u(0) + s0 f_s, s0 in {-1/2, 0, 1/2} (the unknown
+with u = OP and x(-1) = u(0) + s0 f_s, s0 in {-1, -1/2, 0, 1/2, 1} (the unknown
 position at the log's start, inside the band).  f_s = 0 is a linear valve.
 
 Process (discrete, sample k, dead time d samples), output-error form:
@@ -64,7 +64,12 @@ class IdentConfig:
     fs_max_frac : largest f_s as a fraction of OP's range in the log.
     lags : time constants T / ts of the FOPDT, samples.
     delays : dead times d, samples.
-    rhos : AR(1) coefficients of the noise model.
+    rhos : AR(1) coefficients of the noise model of a self-regulating process
+        (a stationary disturbance: rho <= 0.9; measured in docs/stiction-id.md, a
+        rho near 1 lets a drifting disturbance explain every OP move the PV does
+        not follow, and the sticky real loops score as linear ones).
+    rhos_integrating : those of an integrating process (its load disturbance is
+        integrated: rho up to 0.995).
     starts : x(-1) - u(0) in units of f_s.
     level : confidence level of the f_s interval.
     threshold : score above which a loop is sticky.
@@ -73,13 +78,14 @@ class IdentConfig:
         ``fopdt`` or ``integrating``.
     """
 
-    n_fs: int = 200
+    n_fs: int = 120
     fs_min: float = 0.02
-    fs_max_frac: float = 0.6
+    fs_max_frac: float = 1.5
     lags: tuple = (0.5, 1.0, 2.0, 3.5, 6.0, 10.0, 16.0, 25.0, 40.0, 70.0, 120.0)
     delays: tuple = (0, 1, 2, 3, 5, 8, 12, 18)
-    rhos: tuple = (0.0, 0.5, 0.8, 0.9, 0.95, 0.98, 0.995)
-    starts: tuple = (-0.5, 0.0, 0.5)
+    rhos: tuple = (0.0, 0.5, 0.8, 0.9)
+    rhos_integrating: tuple = (0.0, 0.5, 0.8, 0.9, 0.95, 0.98, 0.995)
+    starts: tuple = (-1.0, -0.5, 0.0, 0.5, 1.0)
     level: float = 0.95
     threshold: float = THRESHOLD
     refine: bool = True
@@ -182,7 +188,8 @@ class _Fitter:
 
     def __init__(self, u, y, ts, kind, cfg: IdentConfig):
         self.u, self.y, self.ts, self.kind, self.cfg = u, y, ts, kind, cfg
-        self.rhos = np.asarray(cfg.rhos, dtype=float)
+        self.rhos = np.asarray(cfg.rhos if kind == "fopdt" else cfg.rhos_integrating,
+                               dtype=float)
         self.skip = max(cfg.delays) + 1
         self.lags = cfg.lags if kind == "fopdt" else (math.inf,)
 
@@ -280,6 +287,8 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     low, span = op_span(log.op)
     u = log.op.astype(float)
     y = log.pv.astype(float)
+    if np.ptp(y) <= 1e-9 * max(1.0, float(np.abs(y).max())):
+        return _never_moved(log, u, span, cfg, t0)
     kind = choose_process(log, cfg)
     kinds = PROCESS_KINDS if kind == "by-fit" else (kind,)
     runs = {}
@@ -316,8 +325,29 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     return res
 
 
+def _never_moved(log: LoopLog, u, span, cfg: IdentConfig, t0: float) -> Identification:
+    """A PV that never changes while OP moves: under model (1) the valve never slipped.
+
+    No slip over the log means |u(k) - x(-1)| <= f_s for every k, so f_s >= ptp(OP) / 2
+    (x(-1) mid-range); nothing bounds it above.  The score is +inf (the linear model
+    cannot explain a PV deaf to its OP; neither can any f_s below the bound).  The
+    same data fit a dead transmitter or a closed line (gain 0): the note says so.
+    """
+    f = 100 * 0.5 * float(np.ptp(u)) / span
+    kind = "integrating" if choose_process(log, cfg) == "integrating" else "fopdt"
+    y = log.pv.astype(float)
+    return Identification(
+        process=kind, score=math.inf, sticky=True, f_s=f, f_s_lo=f, f_s_hi=math.inf,
+        sse0=0.0, sse1=0.0, params={"f_s": f * span / 100, "s0": 0.0}, profile=(np.array([f]),
+                                                                                 np.array([0.0])),
+        pv_sim=y.copy(), x_sim=np.full_like(u, 0.5 * (u.min() + u.max())), pv_lin=y.copy(),
+        span=span, n=len(u), wall_s=time.perf_counter() - t0, method="constant PV",
+        notes=[f"PV constant ({y[0]:.4g}) while OP moved {np.ptp(u):.3g}: the valve never "
+               f"slipped (f_s >= {f:.3g} % of span), or the PV is dead / the line closed"])
+
+
 def _profile(fitter: _Fitter, u: np.ndarray, span: float, cfg: IdentConfig) -> dict:
-    """f_s (OP units) -> (SSE, params): a geometric grid, then 7 points about its best."""
+    """f_s (OP units) -> (SSE, params): a geometric grid, then 11 points about its best."""
     hi = max(cfg.fs_max_frac * np.ptp(u), 2 * cfg.fs_min * span / 100)
     prof = {0.0: fitter.best(0.0)}
     for f in np.geomspace(cfg.fs_min * span / 100, hi, cfg.n_fs):
@@ -327,7 +357,7 @@ def _profile(fitter: _Fitter, u: np.ndarray, span: float, cfg: IdentConfig) -> d
     i = keys.index(kbest)
     if kbest > 0:
         lo_n, hi_n = keys[max(i - 1, 1)], keys[min(i + 1, len(keys) - 1)]
-        for f in np.geomspace(lo_n, hi_n, 9)[1:-1]:
+        for f in np.geomspace(lo_n, hi_n, 13)[1:-1]:
             prof[float(f)] = fitter.best(float(f))
     return prof
 

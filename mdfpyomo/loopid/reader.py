@@ -269,9 +269,6 @@ def _segment(path: Path, tag: str, cols, rows, first_row: int) -> LoopLog:
     if np.ptp(op[seg]) < 1e-9:
         raise LoopError(f"{path}: column OP is constant ({op[start]:g}) in the automatic "
                         f"segment; a loop whose valve is never commanded shows no stiction")
-    if np.ptp(pv[seg]) < 1e-12:
-        raise LoopError(f"{path}: column PV is constant ({pv[start]:g}); no response to "
-                        "identify")
     spv = sp[seg]
     if np.isnan(spv).all():
         spv = np.full(stop - start, np.nan)
