@@ -4,7 +4,7 @@
 
     mdfpyomo stiction PATH... [--out DIR] [--workers N | --scheduler ADDRESS]
                       [--write-params FILE.toml] [--threshold SCORE]
-                      [--process auto|fopdt|integrating] [--no-refine] [--quiet]
+                      [--process auto|fopdt|integrating] [--refine] [--quiet]
 
 PATH: loop logs (the historian export or a plain CSV, :mod:`mdfpyomo.loopid.reader`)
 or folders of them.  Writes DIR/stiction.csv (``file, kind, score, sticky, f_s,
@@ -62,8 +62,9 @@ def add_parser(subparsers) -> None:
     p.add_argument("--process", choices=("auto", "fopdt", "integrating"), default="auto",
                    help="process model: auto (L loops integrating, F/P/PD/T FOPDT, else by "
                         "fit; default), fopdt or integrating")
-    p.add_argument("--no-refine", action="store_true",
-                   help="skip the Pyomo refinement of f_s with the smoothed model (2)-(3)")
+    p.add_argument("--refine", action="store_true",
+                   help="refine f_s in Pyomo with the smoothed model (2)-(3) and continuation "
+                        "(slower; docs/stiction-id.md)")
     add_quiet(p)
     p.set_defaults(func=run)
 
@@ -84,7 +85,7 @@ def run(args) -> int:
     if not files:
         raise UsageError(f"{', '.join(args.paths)}: no loop files (*.txt, *.csv, *.tsv)")
     out = Path(args.out)
-    cfg_kw = {"process": args.process, "refine": not args.no_refine}
+    cfg_kw = {"process": args.process, "refine": args.refine}
     if args.threshold is not None:
         cfg_kw["threshold"] = args.threshold
     cfg = IdentConfig(**cfg_kw)

@@ -73,7 +73,8 @@ class IdentConfig:
     starts : x(-1) - u(0) in units of f_s.
     level : confidence level of the f_s interval.
     threshold : score above which a loop is sticky.
-    refine : refine f_s in Pyomo with the smoothed model (2)-(3).
+    refine : refine f_s in Pyomo with the smoothed model (2)-(3) (off by default:
+        docs/stiction-id.md measures its cost and gain).
     process : ``auto`` (by the tag's kind letter, L -> integrating, else by fit),
         ``fopdt`` or ``integrating``.
     """
@@ -88,7 +89,7 @@ class IdentConfig:
     starts: tuple = (-1.0, -0.5, 0.0, 0.5, 1.0)
     level: float = 0.95
     threshold: float = THRESHOLD
-    refine: bool = True
+    refine: bool = False
     process: str = "auto"
 
     def __post_init__(self):
@@ -229,15 +230,23 @@ class _Fitter:
         Z = np.column_stack(cols)
         fixed = [np.ones(n)] + ([np.arange(n) / n] if self.kind == "integrating" else [])
         F = np.column_stack(fixed + [self.y])
+        Z1, Z0, F1, F0 = Z[skip + 1:], Z[skip:-1], F[skip + 1:], F[skip:-1]
         J, q = Z.shape[1], F.shape[1]
-        B = np.column_stack([Z[skip + 1:], Z[skip:-1], F[skip + 1:], F[skip:-1]])
-        G = B.T @ B
-        jj = np.arange(J)[:, None]
-        cur = np.concatenate([jj, 2 * J + np.arange(q)[None].repeat(J, 0)], axis=1)
-        lagged = np.concatenate([J + jj, 2 * J + q + np.arange(q)[None].repeat(J, 0)], axis=1)
-        G11 = G[cur[:, :, None], cur[:, None, :]]
-        G10 = G[cur[:, :, None], lagged[:, None, :]]
-        G00 = G[lagged[:, :, None], lagged[:, None, :]]
+        m = 1 + q
+        # the blocks of each combo's Gram matrix, without forming the others' products
+        G11, G10, G00 = (np.empty((J, m, m)) for _ in range(3))
+        G11[:, 0, 0] = np.einsum("nj,nj->j", Z1, Z1)
+        G10[:, 0, 0] = np.einsum("nj,nj->j", Z1, Z0)
+        G00[:, 0, 0] = np.einsum("nj,nj->j", Z0, Z0)
+        G11[:, 0, 1:] = Z1.T @ F1
+        G11[:, 1:, 0] = G11[:, 0, 1:]
+        G00[:, 0, 1:] = Z0.T @ F0
+        G00[:, 1:, 0] = G00[:, 0, 1:]
+        G10[:, 0, 1:] = Z1.T @ F0
+        G10[:, 1:, 0] = Z0.T @ F1
+        G11[:, 1:, 1:] = F1.T @ F1
+        G10[:, 1:, 1:] = F1.T @ F0
+        G00[:, 1:, 1:] = F0.T @ F0
         r = self.rhos[:, None, None, None]
         Gr = G11[None] - r * (G10 + G10.transpose(0, 2, 1))[None] + r ** 2 * G00[None]
         p = q                          # regressors: z and the fixed columns but y
@@ -284,23 +293,16 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     Identification (f_s in % of OP span).
     """
     t0 = time.perf_counter()
-    low, span = op_span(log.op)
+    _, span = op_span(log.op)
     u = log.op.astype(float)
     y = log.pv.astype(float)
     if np.ptp(y) <= 1e-9 * max(1.0, float(np.abs(y).max())):
         return _never_moved(log, u, span, cfg, t0)
     kind = choose_process(log, cfg)
-    kinds = PROCESS_KINDS if kind == "by-fit" else (kind,)
-    runs = {}
-    for k in kinds:
-        fitter = _Fitter(u, y, log.ts, k, cfg)
-        runs[k] = (fitter, _profile(fitter, u, span, cfg))
-    # the integrator has one more parameter (c1): a BIC penalty of ln N
-    kind = min(kinds, key=lambda k: runs[k][0].n * math.log(max(min(runs[k][1].values(),
-                                                                    key=lambda v: v[0])[0],
-                                                                1e-300))
-               + (math.log(runs[k][0].n) if k == "integrating" else 0.0))
-    fitter, prof = runs[kind]
+    if kind == "by-fit":
+        kind = select_process(u, y, log.ts, cfg)
+    fitter = _Fitter(u, y, log.ts, kind, cfg)
+    prof = _profile(fitter, u, span, cfg)
     sse0, p0 = prof[0.0]
     keys = sorted(prof)
     sse = np.array([prof[k][0] for k in keys])
@@ -323,6 +325,23 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     res.sticky = res.score > cfg.threshold
     res.wall_s = time.perf_counter() - t0
     return res
+
+
+def select_process(u: np.ndarray, y: np.ndarray, ts: float, cfg: IdentConfig) -> str:
+    """FOPDT or integrator for a loop of unknown kind: BIC of the fits without stiction.
+
+    Both fits get the same noise model grid (the integrator's, rho up to 0.995) so
+    that the comparison is of the process alone; the integrator's extra c1 costs ln N.
+    """
+    import dataclasses
+
+    same = dataclasses.replace(cfg, rhos=cfg.rhos_integrating)
+    bic = {}
+    for k in PROCESS_KINDS:
+        f = _Fitter(u, y, ts, k, same)
+        bic[k] = f.n * math.log(max(f.best(0.0)[0], 1e-300)) + (
+            math.log(f.n) if k == "integrating" else 0.0)
+    return min(PROCESS_KINDS, key=bic.get)
 
 
 def _never_moved(log: LoopLog, u, span, cfg: IdentConfig, t0: float) -> Identification:

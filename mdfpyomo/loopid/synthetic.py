@@ -5,11 +5,12 @@ Discrete time, sample period ``ts`` (s), sample k = 0..n-1, all signals in %::
     e(k)   = SP(k) - y_m(k)                         control error
     OP(k)  = OP(k-1) + K_c (e(k) - e(k-1)) + K_c ts / T_i e(k)     PI (velocity form)
     x(k)   = stick(OP(k), x(k-1))                   valve position: model (1) with f_s
-    FOPDT:      y(k+1) = a y(k) + (1 - a) K x(k - d) + w(k),   a = exp(-ts / T)
-    integrator: y(k+1) = y(k) + K ts x(k - d) + w(k)     (K in %/s per %)
+    FOPDT:      y(k+1) = a y(k) + (1 - a) K (x(k - d) + w(k)),   a = exp(-ts / T)
+    integrator: y(k+1) = y(k) + K ts (x(k - d) + w(k) - OP_0)     (K in %/s per %)
     y_m(k) = y(k) + v(k),  v ~ N(0, sigma_v^2)     measurement noise
-    w(k)   load disturbance: a random walk with steps N(0, sigma_w^2) (filtered by the
-           process, as an unmeasured inflow)
+    w(k)   load disturbance at the process input, % of valve:
+           w(k) = phi w(k-1) + N(0, sigma_w^2), phi = 0.9 (stationary) or 1 (``drift``:
+           a random walk, the case docs/stiction-id.md reports apart)
 
 Model (1) (the paper's): the valve moves to OP only when |OP(k) - x(k-1)| > f_s, else
 stays.
@@ -43,7 +44,8 @@ class SyntheticLoop:
     T : time constant, s (FOPDT).
     delay : dead time, s (a multiple of ts).
     sigma_v : measurement noise, % of PV span.
-    sigma_w : load disturbance random-walk step, % per sample.
+    sigma_w : load disturbance innovation, % of valve per sample.
+    drift : the load disturbance is a random walk (phi = 1) instead of AR(1) phi = 0.9.
     n : samples.
     ts : sample period, s.
     n_sp : set-point steps.
@@ -58,7 +60,8 @@ class SyntheticLoop:
     T: float = 60.0
     delay: float = 20.0
     sigma_v: float = 0.1
-    sigma_w: float = 0.02
+    sigma_w: float = 0.1
+    drift: bool = False
     n: int = 751
     ts: float = 10.0
     n_sp: int = 3
@@ -125,12 +128,12 @@ def simulate_loop(loop: SyntheticLoop) -> pd.DataFrame:
         op[k], pv[k], pos[k] = u, ym, x
         x_hist.append(x)
         xd = x_hist[-1 - d]
-        w += loop.sigma_w * rng.standard_normal()
+        w = (1.0 if loop.drift else 0.9) * w + loop.sigma_w * rng.standard_normal()
         if loop.kind == "fopdt":
-            y = a * y + (1 - a) * (loop.K * xd + offset) + w * (1 - a)
+            y = a * y + (1 - a) * (loop.K * (xd + w) + offset)
         else:
             # the operating inflow balances the outflow at OP = 50 %
-            y = y + loop.K * ts * (xd - op0) + (1 - np.exp(-ts / 200.0)) * w
+            y = y + loop.K * ts * (xd + w - op0)
     return pd.DataFrame({"time_s": np.arange(n) * ts, "OP": op, "PV": pv, "SP": sp,
                          "MODE": 1, "x": pos})
 
@@ -140,17 +143,20 @@ def write_loop_csv(df: pd.DataFrame, path: str | Path) -> None:
     df[["time_s", "OP", "PV", "SP", "MODE"]].to_csv(path, index=False, float_format="%.6g")
 
 
-def random_loop(kind: str, f_s: float, sigma_v: float, seed: int) -> SyntheticLoop:
+def random_loop(kind: str, f_s: float, sigma_v: float, seed: int,
+                drift: bool = False) -> SyntheticLoop:
     """A loop with seeded random process, tuning and set-point steps (the synthetic check).
 
     K in 0.5..3 %/% (FOPDT) or 0.002..0.02 %/s per % (integrating), T in 20..300 s,
     dead time 0..40 s, controller 0.6..1.5 x SIMC, 1..4 set-point steps of 1..5 %,
-    load-disturbance steps 0..0.03 % per sample.
+    load disturbance innovations 0..0.2 % of valve per sample (AR(1) 0.9, or a random
+    walk with ``drift``).
     """
     rng = np.random.default_rng(10_000 + seed)
     K = rng.uniform(0.5, 3.0) if kind == "fopdt" else rng.uniform(0.002, 0.02)
     return SyntheticLoop(kind=kind, f_s=f_s, K=float(K), T=float(rng.uniform(20, 300)),
                          delay=float(rng.choice((0.0, 10.0, 20.0, 40.0))), sigma_v=sigma_v,
-                         sigma_w=float(rng.uniform(0.0, 0.03)), n_sp=int(rng.integers(1, 5)),
+                         sigma_w=float(rng.uniform(0.0, 0.2)), drift=drift,
+                         n_sp=int(rng.integers(1, 5)),
                          sp_step=float(rng.uniform(1.0, 5.0)),
                          aggressiveness=float(rng.uniform(0.6, 1.5)), seed=seed)

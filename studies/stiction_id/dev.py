@@ -25,12 +25,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
     ap.add_argument("--loops", default=str(Path(__file__).resolve().parents[3] / "shared" / "loops"))
-    ap.add_argument("--no-refine", action="store_true")
+    ap.add_argument("--refine", action="store_true", help="refine f_s in Pyomo (slow)")
     args = ap.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     labels = pd.read_csv(Path(args.loops) / "labels.csv")
-    cfg = IdentConfig(refine=not args.no_refine)
+    cfg = IdentConfig(refine=args.refine)
     rows = []
     for _, lab in labels.iterrows():
         t = time.perf_counter()

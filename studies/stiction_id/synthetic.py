@@ -28,18 +28,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
     ap.add_argument("--seeds", type=int, default=2)
-    ap.add_argument("--no-refine", action="store_true")
+    ap.add_argument("--refine", action="store_true", help="refine f_s in Pyomo (slow)")
+    ap.add_argument("--drift", action="store_true",
+                    help="random-walk load disturbance instead of the stationary AR(1)")
     ap.add_argument("--fs", type=float, nargs="+", default=F_S)
     args = ap.parse_args()
     out = Path(args.out)
     (out / "loops").mkdir(parents=True, exist_ok=True)
-    cfg = IdentConfig(refine=not args.no_refine)
+    cfg = IdentConfig(refine=args.refine)
     rows = []
     for kind in KINDS:
         for f_s in args.fs:
             for sv in NOISE:
                 for seed in range(args.seeds):
-                    loop = random_loop(kind, f_s, sv, seed)
+                    loop = random_loop(kind, f_s, sv, seed, drift=args.drift)
                     path = out / "loops" / f"{kind}_fs{f_s:g}_n{sv:g}_s{seed}.csv"
                     write_loop_csv(simulate_loop(loop), path)
                     t = time.perf_counter()

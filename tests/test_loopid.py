@@ -1,0 +1,195 @@
+"""Stiction from loop data (mdfpyomo.loopid): the reader, model (1), the fit, the command."""
+
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mdfpyomo.loopid.identify import THRESHOLD, IdentConfig, identify, stick_slip
+from mdfpyomo.loopid.reader import LoopError, loop_kind, read_loop
+from mdfpyomo.loopid.report import COLUMNS, auc
+from mdfpyomo.loopid.synthetic import SyntheticLoop, random_loop, simulate_loop, write_loop_csv
+
+#: The development loops: ../shared/loops beside the repository (a CI clone gets a copy).
+LOOPS = Path(__file__).resolve().parents[1].parent / "shared" / "loops"
+
+
+def _run(*args):
+    return subprocess.run([sys.executable, "-m", "mdfpyomo.cli", *args],
+                          capture_output=True, text=True, timeout=600)
+
+
+def _loop_csv(tmp_path, name, **kw) -> Path:
+    path = tmp_path / name
+    write_loop_csv(simulate_loop(SyntheticLoop(**kw)), path)
+    return path
+
+
+# --- reader -----------------------------------------------------------------------
+
+@pytest.mark.skipif(not (LOOPS / "raw" / "loop_dev_00.txt").exists(),
+                    reason=f"the development loops are not at {LOOPS} (shared/ beside the repo)")
+def test_reader_on_a_real_historian_export():
+    log = read_loop(LOOPS / "raw" / "loop_dev_00.txt")
+    assert log.tag == "2111FIC10201"
+    assert log.kind == "F"
+    assert len(log.op) == 751 and log.n_total == 751 and log.n_manual == 0
+    assert log.ts == 10.0 and log.time_s[-1] == 7500.0
+    # the first data row, as exported
+    assert log.op[0] == 9.113555347826086
+    assert log.pv[0] == 48.134841978260866
+    assert log.sp[0] == 48.0000153
+    # a level tag is integrating by its kind letter
+    assert read_loop(LOOPS / "raw" / "loop_dev_06.txt").kind == "L"
+
+
+def test_kind_letters():
+    assert [loop_kind(t) for t in ("2111LIC31102B", "2411PDIC10321", "2111FIC40102C",
+                                   "RHT.7050-342_FIC10112", "2111PIC10201", "XYZ")] == \
+        ["L", "PD", "F", "F", "P", "?"]
+
+
+def test_manual_mode_rows_are_excluded(tmp_path):
+    df = simulate_loop(SyntheticLoop(f_s=0.0, seed=3))
+    df["MODE"] = "AUT"
+    df.loc[:99, "MODE"] = "0"
+    df.loc[600:609, "MODE"] = "MAN"
+    path = tmp_path / "man.csv"
+    df[["time_s", "OP", "PV", "SP", "MODE"]].to_csv(path, index=False)
+    log = read_loop(path)
+    # the longest automatic run: rows 100..599
+    assert log.segment == (100, 600) and log.n_manual == 110
+    assert log.op[0] == pytest.approx(df.OP[100], rel=1e-5)
+
+
+@pytest.mark.parametrize("content, match", [
+    ("hello world\n1 2 3\n", "neither a historian export"),
+    ("time_s,OP,SP\n0,1,2\n10,2,3\n", "no PV column"),
+    ("PROCESSDATA\tX Data\tyyyy\n", "expected five metadata lines"),
+])
+def test_bad_files_are_one_line_errors(tmp_path, content, match):
+    path = tmp_path / "bad.txt"
+    path.write_text(content)
+    with pytest.raises(LoopError, match=match) as err:
+        read_loop(path)
+    assert str(path) in str(err.value) and "\n" not in str(err.value)
+
+
+def test_constant_op_and_all_manual_are_errors(tmp_path):
+    df = simulate_loop(SyntheticLoop(seed=1))
+    const = df.assign(OP=42.0)
+    const[["time_s", "OP", "PV", "SP", "MODE"]].to_csv(tmp_path / "c.csv", index=False)
+    with pytest.raises(LoopError, match="column OP is constant"):
+        read_loop(tmp_path / "c.csv")
+    man = df.assign(MODE=0)
+    man[["time_s", "OP", "PV", "SP", "MODE"]].to_csv(tmp_path / "m.csv", index=False)
+    with pytest.raises(LoopError, match="all 751 samples are in manual mode"):
+        read_loop(tmp_path / "m.csv")
+    nopv = df.assign(PV="")
+    nopv[["time_s", "OP", "PV", "SP", "MODE"]].to_csv(tmp_path / "p.csv", index=False)
+    with pytest.raises(LoopError, match="PV is empty"):
+        read_loop(tmp_path / "p.csv")
+
+
+# --- model (1) and the fit ----------------------------------------------------------
+
+def test_stick_slip_on_a_ramp_and_a_reversal():
+    # a ramp of 0.1 per sample from 0: the valve slips each time the command leads by > f_s
+    u = np.round(np.arange(0, 3.05, 0.1), 10)
+    x = stick_slip(u, 1.0, 0.0)
+    assert set(np.unique(x)) == {0.0, 1.1, 2.2}
+    assert x[11] == pytest.approx(1.1) and x[10] == 0.0
+    # a reversal inside the band does not move it
+    assert np.all(stick_slip(np.array([0.5, 0.9, 0.2, -0.9]), 1.0, 0.0) == 0.0)
+
+
+def test_auc_closed_form():
+    assert auc([3, 2, 1, 0], [1, 1, 0, 0]) == 1.0
+    assert auc([0, 1, 2, 3], [1, 1, 0, 0]) == 0.0
+    # pairs (1, 1) tie, (1, 0) right, the unscored sticky loop below both: 1.5 / 4
+    assert auc([1, 1, np.nan, 0], [1, 0, 1, 0]) == pytest.approx(0.375)
+
+
+@pytest.mark.parametrize("kind", ["fopdt", "integrating"])
+def test_known_f_s_is_recovered(tmp_path, kind):
+    # seeded loops of the synthetic check (random process, tuning and set points)
+    for f_s, seed in ((1.0, 0), (2.0, 2)):
+        path = tmp_path / f"{kind}_{f_s}.csv"
+        write_loop_csv(simulate_loop(random_loop(kind, f_s, 0.2, seed)), path)
+        r = identify(read_loop(path))
+        assert r.process == kind
+        assert abs(r.f_s - f_s) <= 0.3 * f_s, (kind, f_s, r.f_s)
+        assert r.f_s_lo <= r.f_s <= r.f_s_hi
+        assert r.sticky
+
+
+def test_score_sign_sticky_against_linear_valve(tmp_path):
+    scores = {}
+    for f_s in (0.0, 1.0):
+        path = tmp_path / f"l{f_s}.csv"
+        write_loop_csv(simulate_loop(random_loop("fopdt", f_s, 0.2, 0)), path)
+        scores[f_s] = identify(read_loop(path)).score
+    assert scores[1.0] > THRESHOLD > scores[0.0] >= 0.0
+
+
+def test_constant_pv_is_a_valve_that_never_moved(tmp_path):
+    df = simulate_loop(SyntheticLoop(seed=1)).assign(PV=3.5e-44)
+    df[["time_s", "OP", "PV", "SP", "MODE"]].to_csv(tmp_path / "dead.csv", index=False)
+    r = identify(read_loop(tmp_path / "dead.csv"), IdentConfig(process="fopdt"))
+    assert r.score == np.inf and r.sticky
+    assert r.f_s == pytest.approx(0.5 * np.ptp(df.OP), rel=1e-6) and r.f_s_hi == np.inf
+
+
+# --- the command --------------------------------------------------------------------
+
+def test_command_batch_with_bad_files_and_write_params(tmp_path):
+    good = tmp_path / "good.csv"
+    write_loop_csv(simulate_loop(random_loop("fopdt", 1.0, 0.2, 0)), good)
+    bad = tmp_path / "bad.txt"
+    bad.write_text("not a loop\n")
+    params = tmp_path / "ctrl.toml"
+    params.write_text("[dryer]\nK_f = 40.0\n\n[stiction]\nf_s = 0.5\n")
+    out = tmp_path / "out"
+    r = _run("stiction", str(good), str(bad), "--out", str(out), "--workers", "0",
+             "--write-params", str(params))
+    assert r.returncode == 0, r.stderr
+    err = [line for line in r.stderr.splitlines() if line]
+    assert len(err) == 1 and err[0].startswith(f"mdfpyomo: error: {bad}:")
+    df = pd.read_csv(out / "stiction.csv")
+    assert tuple(df.columns) == COLUMNS
+    row = df.set_index("file").loc["good.csv"]
+    assert row.kind == "fopdt" and bool(row.sticky)
+    assert abs(row.f_s - 1.0) <= 0.3
+    assert df.set_index("file").loc["bad.txt", "kind"] == "error"
+    assert (out / "figures" / "good.png").stat().st_size > 10_000
+    assert "bad.txt" in (out / "stiction.md").read_text()
+    written = tomllib.loads(params.read_text())
+    assert written["dryer"]["K_f"] == 40.0
+    assert written["stiction"]["f_s"] == pytest.approx(row.f_s, rel=1e-5)
+
+
+def test_command_every_file_bad_exits_2(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time_s,OP,PV\n0,1,1\n")
+    r = _run("stiction", str(bad), "--out", str(tmp_path / "o"), "--workers", "0")
+    assert r.returncode == 2
+    assert r.stderr.strip().startswith(f"mdfpyomo: error: {bad}:")
+    assert len(r.stderr.strip().splitlines()) == 1
+
+
+# LocalCluster start-up and two loops: ~30 s on 2 cores
+@pytest.mark.slow
+def test_command_on_a_dask_cluster(tmp_path):
+    files = []
+    for i, kind in enumerate(("fopdt", "integrating")):
+        files.append(tmp_path / f"{kind}.csv")
+        write_loop_csv(simulate_loop(random_loop(kind, 1.0, 0.2, 0)), files[-1])
+    r = _run("stiction", str(tmp_path), "--out", str(tmp_path / "o"), "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    assert "dask LocalCluster" in r.stdout
+    df = pd.read_csv(tmp_path / "o" / "stiction.csv")
+    assert sorted(df.kind) == ["fopdt", "integrating"]
