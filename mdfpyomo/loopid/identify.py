@@ -5,7 +5,7 @@ Valve (model (1) of the paper, in OP units)::
     x(k) = x(k-1)   if |u(k) - x(k-1)| <= f_s        (stuck)
     x(k) = u(k)     otherwise                         (slips to the command)
 
-with u = OP and x(-1) = u(0) + s0 f_s, s0 in {-1, -1/2, 0, 1/2, 1} (the unknown
+with u = OP and x(-1) = u(0) + s0 f_s, s0 in {-1, 0, 1} (the unknown
 position at the log's start, inside the band).  f_s = 0 is a linear valve.
 
 Process (discrete, sample k, dead time d samples), output-error form:
@@ -13,15 +13,18 @@ Process (discrete, sample k, dead time d samples), output-error form:
     self-regulating (FOPDT): z(k) = a z(k-1) + (1 - a) x(k - 1 - d),  PV^(k) = K z(k) + c0
     integrating:             z(k) = z(k-1) + ts x(k - 1 - d),          PV^(k) = K z(k) + c0 + c1 k
 
-(c1 k: the unmeasured inflow's imbalance).  The residual r = PV - PV^ is taken
-as AR(1) noise, so the fit minimises the whitened residual
-e(k) = r(k) - rho r(k-1) (a prediction-error fit with noise model 1 / (1 - rho q^-1);
-rho -> 1 is the fit of the differenced data, which slow unmeasured disturbances
-of real loops need)::
+(c1 k: the unmeasured inflow's imbalance), plus ``ar_pv`` = 2 past PVs among the
+regressors, PV^(k) += phi_1 PV(k-1) + phi_2 PV(k-2) (an ARX part: in closed loop OP
+is a function of past PV, and without these terms a fast linear fit wins by
+using OP as a stand-in for PV's own past; measured in docs/stiction-id.md).
+The residual r = PV - PV^ is taken as AR(1) noise, so the fit minimises the
+whitened residual e(k) = r(k) - rho r(k-1), rho on a grid: up to 0.9 for a
+self-regulating process (a stationary disturbance), up to 0.995 for an integrating
+one (its load disturbance is integrated)::
 
-    SSE(f_s) = min over (s0, a, d, rho; K, c0, c1) of sum_k e(k)^2
+    SSE(f_s) = min over (s0, a, d, rho; K, c0, c1, phi) of sum_k e(k)^2
 
-(a, d, rho, s0 on grids; K, c0, c1 by linear least squares at every grid point).
+(a, d, rho, s0 on grids; K, c0, c1, phi by linear least squares at every grid point).
 
 Detection score: the log-likelihood ratio of the Gaussian fits per sample,
 
@@ -31,8 +34,11 @@ normalised per sample so that loops of different lengths compare; ``sticky``
 is score > :data:`THRESHOLD` (docs/stiction-id.md: chosen on synthetic loops and the
 development set).  The interval of f_s is the profile-likelihood interval
 {f_s : N ln(SSE(f_s) / SSE_min) <= chi2_1(level)} (Wilks, chi-square with one degree of
-freedom; N the samples fitted).  The grid optimum is then refined in Pyomo with the
-smoothed model (2)-(3) (:mod:`mdfpyomo.loopid.pyomo_fit`).
+freedom; N the samples fitted).  With ``refine`` the grid optimum is refined in
+Pyomo with the smoothed model (2)-(3) (:mod:`mdfpyomo.loopid.pyomo_fit`).
+
+A PV that never changes while OP moves is a valve that never slipped
+(:func:`_never_moved`).
 """
 
 from __future__ import annotations
@@ -48,7 +54,7 @@ from scipy.stats import chi2
 from mdfpyomo.loopid.reader import LoopLog
 
 #: Default detection threshold of the score (docs/stiction-id.md).
-THRESHOLD = 2.0
+THRESHOLD = 3.0
 #: Kinds of process model.
 PROCESS_KINDS = ("fopdt", "integrating")
 
@@ -75,21 +81,24 @@ class IdentConfig:
     threshold : score above which a loop is sticky.
     refine : refine f_s in Pyomo with the smoothed model (2)-(3) (off by default:
         docs/stiction-id.md measures its cost and gain).
+    ar_pv : past PV values among the regressors (an ARX noise model on top of the
+        AR(1) whitening).
     process : ``auto`` (by the tag's kind letter, L -> integrating, else by fit),
         ``fopdt`` or ``integrating``.
     """
 
-    n_fs: int = 120
+    n_fs: int = 300
     fs_min: float = 0.02
     fs_max_frac: float = 1.5
     lags: tuple = (0.5, 1.0, 2.0, 3.5, 6.0, 10.0, 16.0, 25.0, 40.0, 70.0, 120.0)
     delays: tuple = (0, 1, 2, 3, 5, 8, 12, 18)
     rhos: tuple = (0.0, 0.5, 0.8, 0.9)
     rhos_integrating: tuple = (0.0, 0.5, 0.8, 0.9, 0.95, 0.98, 0.995)
-    starts: tuple = (-1.0, -0.5, 0.0, 0.5, 1.0)
+    starts: tuple = (-1.0, 0.0, 1.0)
     level: float = 0.95
     threshold: float = THRESHOLD
     refine: bool = False
+    ar_pv: int = 2
     process: str = "auto"
 
     def __post_init__(self):
@@ -228,8 +237,7 @@ class _Fitter:
                 # a dead time shifts the steady-start response
                 cols.append(np.concatenate([np.full(d, z_0[0]), z_0[:n - d]]) if d else z_0)
         Z = np.column_stack(cols)
-        fixed = [np.ones(n)] + ([np.arange(n) / n] if self.kind == "integrating" else [])
-        F = np.column_stack(fixed + [self.y])
+        F = self._fixed()
         Z1, Z0, F1, F0 = Z[skip + 1:], Z[skip:-1], F[skip + 1:], F[skip:-1]
         J, q = Z.shape[1], F.shape[1]
         m = 1 + q
@@ -256,12 +264,29 @@ class _Fitter:
         sse = yy - np.einsum("rjp,rjp->rj", theta, b)
         return np.maximum(sse, 0.0), theta
 
+    def _fixed(self) -> np.ndarray:
+        """The regressors every combo shares: 1, (k / n), past PV (ar_pv of them), and PV."""
+        n, y = len(self.y), self.y
+        cols = [np.ones(n)] + ([np.arange(n) / n] if self.kind == "integrating" else [])
+        for i in range(1, self.cfg.ar_pv + 1):
+            cols.append(np.concatenate([np.full(i, y[0]), y[:n - i]]))
+        return np.column_stack(cols + [y])
+
     def simulate(self, p: dict) -> tuple[np.ndarray, np.ndarray]:
-        """(PV^, x) of the fit ``p`` (output error, no noise model)."""
+        """(PV^, x) of the fit ``p``: simulated from x alone (past PV^ for past PV)."""
         f_s = p["f_s"]
         x = stick_slip(self.u, f_s, self.u[0] + p["s0"] * f_s) if f_s > 0 else self.u.copy()
         z = _response(x, self.kind, p["lag"], p["d"], self.ts)
-        pv = _regressors(z, self.kind) @ np.asarray(p["theta"])
+        theta = np.asarray(p["theta"])
+        nb = 2 if self.kind == "fopdt" else 3
+        base = _regressors(z, self.kind) @ theta[:nb]
+        phi = theta[nb:]
+        if not len(phi):
+            return base, x
+        pv = np.empty_like(base)
+        for k in range(len(base)):
+            past = [pv[k - i] if k - i >= 0 else self.y[0] for i in range(1, len(phi) + 1)]
+            pv[k] = base[k] + float(np.dot(phi, past))
         return pv, x
 
     @property

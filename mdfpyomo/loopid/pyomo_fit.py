@@ -7,10 +7,10 @@ With u(k) = OP, the position x(k) and the band f_s (OP units)::
     x(k)   = eta(k) x(k-1) + (1 - eta(k)) u(k)          (2)
     FOPDT:      z(k) = a z(k-1) + (1 - a) x(k - 1 - d)    (x before the log: x(-1))
     integrating: z(k) = z(k-1) + ts (x(k - 1 - d) - u(0)),  z(0) = 0
-    r(k)   = PV(k) - K z(k) - c0 [- c1 k / n]
+    r(k)   = PV(k) - K z(k) - c0 [- c1 k / n] - phi_1 PV(k-1) - phi_2 PV(k-2)
     min  sum_{k > skip} (r(k) - rho r(k-1))^2
 
-over f_s, K, c0 (c1), a (FOPDT) and the trajectories, with s0, d and rho held at
+over f_s, K, c0 (c1), phi, a (FOPDT) and the trajectories, with s0, d and rho held at
 the grid's values.  Continuation: tau f_s = 3, 10, 30 and then as sharp as the
 AMPL tanh allows (tau (|du| + f_s) <= 350, see mdfpyomo.stiction.tanh_model),
 each solve warm-started from the last.  The smoothed optimum is then checked on
@@ -48,12 +48,14 @@ def build_model(u: np.ndarray, y: np.ndarray, ts: float, kind: str, p: dict, ski
     m.f_s = pyo.Var(bounds=fs_bounds, initialize=p["f_s"])
     m.gain = pyo.Var(initialize=p["theta"][0])
     m.c0 = pyo.Var(initialize=p["theta"][1])
+    nb = 2 if kind == "fopdt" else 3
     m.c1 = pyo.Var(initialize=p["theta"][2] if kind == "integrating" else 0.0)
     if kind == "fopdt":
+        m.c1.fix(0.0)
         m.a = pyo.Var(bounds=(0.0, 0.999), initialize=math.exp(-1.0 / p["lag"]))
-    else:
-        m.c1.fix(m.c1.value)
-        m.c1.unfix()
+    phi0 = list(p["theta"][nb:])
+    m.PHI = pyo.RangeSet(1, len(phi0)) if phi0 else pyo.Set(initialize=[])
+    m.phi = pyo.Var(m.PHI, initialize=lambda m, i: phi0[i - 1])
     lo, hi = float(u.min()) - fs_bounds[1], float(u.max()) + fs_bounds[1]
     m.x = pyo.Var(m.K, bounds=(lo, hi), initialize=lambda m, k: float(u[k]))
     m.du = pyo.Var(m.K, bounds=(-du_bound, du_bound), initialize=0.0)
@@ -80,7 +82,8 @@ def build_model(u: np.ndarray, y: np.ndarray, ts: float, kind: str, p: dict, ski
     m.z_eqn = pyo.Constraint(m.K, rule=z_rule)
 
     def r(k):
-        return y[k] - m.gain * m.z[k] - m.c0 - m.c1 * (k / n)
+        past = sum(m.phi[i] * (y[k - i] if k - i >= 0 else y[0]) for i in m.PHI)
+        return y[k] - m.gain * m.z[k] - m.c0 - m.c1 * (k / n) - past
 
     _initialise(m, u, kind, d, s0, float(p["f_s"]), float(pyo.value(m.tau)))
     m.sse = pyo.Objective(expr=sum((r(k) - rho * r(k - 1)) ** 2 for k in range(skip + 1, n)))
