@@ -5,7 +5,7 @@ Valve (model (1) of the paper, in OP units)::
     x(k) = x(k-1)   if |u(k) - x(k-1)| <= f_s        (stuck)
     x(k) = u(k)     otherwise                         (slips to the command)
 
-with u = OP and x(-1) = u(0) + s0 f_s, s0 in {-1, 0, 1} (the unknown
+with u = OP and x(-1) = u(0) + s0 f_s, s0 in {-1, -1/2, 0, 1/2, 1} (the unknown
 position at the log's start, inside the band).  f_s = 0 is a linear valve.
 
 Process (discrete, sample k, dead time d samples), output-error form:
@@ -87,14 +87,14 @@ class IdentConfig:
         ``fopdt`` or ``integrating``.
     """
 
-    n_fs: int = 300
+    n_fs: int = 240
     fs_min: float = 0.02
     fs_max_frac: float = 1.5
     lags: tuple = (0.5, 1.0, 2.0, 3.5, 6.0, 10.0, 16.0, 25.0, 40.0, 70.0, 120.0)
     delays: tuple = (0, 1, 2, 3, 5, 8, 12, 18)
     rhos: tuple = (0.0, 0.5, 0.8, 0.9)
     rhos_integrating: tuple = (0.0, 0.5, 0.8, 0.9, 0.95, 0.98, 0.995)
-    starts: tuple = (-1.0, 0.0, 1.0)
+    starts: tuple = (-1.0, -0.5, 0.0, 0.5, 1.0)
     level: float = 0.95
     threshold: float = THRESHOLD
     refine: bool = False
