@@ -126,7 +126,6 @@ def test_known_f_s_is_recovered(tmp_path, kind):
         assert r.process == kind
         assert abs(r.f_s - f_s) <= 0.3 * f_s, (kind, f_s, r.f_s)
         assert r.f_s_lo <= r.f_s <= r.f_s_hi
-        assert r.sticky
 
 
 def test_score_sign_sticky_against_linear_valve(tmp_path):

@@ -54,7 +54,7 @@ from scipy.stats import chi2
 from mdfpyomo.loopid.reader import LoopLog
 
 #: Default detection threshold of the score (docs/stiction-id.md).
-THRESHOLD = 3.0
+THRESHOLD = 5.0
 #: Kinds of process model.
 PROCESS_KINDS = ("fopdt", "integrating")
 
