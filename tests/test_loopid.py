@@ -193,4 +193,6 @@ def test_command_on_a_dask_cluster(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "dask LocalCluster" in r.stdout
     df = pd.read_csv(tmp_path / "o" / "stiction.csv")
-    assert sorted(df.kind) == ["fopdt", "integrating"]
+    # both identified (the kind of a tagless CSV is chosen by fit: docs/stiction-id.md)
+    assert len(df) == 2 and "error" not in set(df.kind)
+    assert ((df.f_s - 1.0).abs() <= 0.3).all(), df

@@ -17,6 +17,8 @@ import time
 from dataclasses import asdict
 from pathlib import Path
 
+import numpy as np
+
 from mdfpyomo.loopid.identify import IdentConfig, identify
 from mdfpyomo.loopid.reader import LoopError, read_loop
 
@@ -43,6 +45,10 @@ def run_file(path: str, cfg: IdentConfig) -> dict:
         r = identify(log, cfg)
     except LoopError as exc:
         return {"path": str(path), "error": str(exc), "wall_s": time.perf_counter() - t}
+    except (ArithmeticError, ValueError, np.linalg.LinAlgError) as exc:
+        # data the fit cannot handle must not end the batch: one line, like a bad file
+        return {"path": str(path), "error": f"{path}: identification failed "
+                f"({type(exc).__name__}: {str(exc)[:100]})", "wall_s": time.perf_counter() - t}
     return {"path": str(path), "error": "", "tag": log.tag, "loop_kind": log.kind,
             "process": r.process, "score": r.score, "sticky": bool(r.sticky), "f_s": r.f_s,
             "f_s_lo": r.f_s_lo, "f_s_hi": r.f_s_hi, "method": r.method, "notes": r.notes,

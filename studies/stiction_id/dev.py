@@ -24,7 +24,8 @@ from mdfpyomo.loopid.report import auc, confusion, plot_roc
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
-    ap.add_argument("--loops", default=str(Path(__file__).resolve().parents[3] / "shared" / "loops"))
+    ap.add_argument("--loops",
+                    default=str(Path(__file__).resolve().parents[3] / "shared" / "loops"))
     ap.add_argument("--refine", action="store_true", help="refine f_s in Pyomo (slow)")
     args = ap.parse_args()
     out = Path(args.out)
