@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,7 +42,8 @@ import numpy as np
 import pandas as pd
 
 from mdfpyomo.atomic import replacing, write_text
-from mdfpyomo.loop.outputs import METRIC_KEYS, read_run, same_run, write_run
+from mdfpyomo.loop.outputs import read_run, same_run, write_run
+from mdfpyomo.parallel import run_tasks
 
 #: The table rows: metric -> label.
 ROWS = {"ISE": "ISE", "IAE5": "IAE 5%", "IAE3": "IAE 3%", "Te95_s": "Te 95% [s]",
@@ -263,7 +263,6 @@ def execute_runs(name: str, specs: list[dict], folder_of, workers: int | None = 
         else:
             todo.append(s)
     wall0 = time.perf_counter()
-    where = "serial (this process)"
     done = len(results)
 
     def finished(spec, result, wall):
@@ -278,35 +277,13 @@ def execute_runs(name: str, specs: list[dict], folder_of, workers: int | None = 
                  f"NMPC {m['cpu_nmpc_mean_s']:.3f} s/step, failures {m['solver_failures']}, "
                  f"run {wall:.0f} s (elapsed {time.perf_counter() - wall0:.0f} s)")
 
-    n_workers = 0
-    if todo and (workers != 0 or scheduler):
-        from dask.distributed import Client, LocalCluster, as_completed
-
-        cluster = None
-        if scheduler:
-            client = Client(scheduler)
-            where = f"dask scheduler {scheduler}"
-        else:
-            n = workers or min(len(todo), os.cpu_count() or 1)
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-            client = Client(cluster)
-            where = "dask LocalCluster"
-        try:
-            n_workers = len(client.scheduler_info()["workers"])
-            progress(f"{name}: {len(todo)} runs on {n_workers} workers ({where})")
-            futures = [client.submit(run_one, s, pure=False) for s in todo]
-            for fut in as_completed(futures):
-                finished(*fut.result())
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    else:
+    def started(n, where):
         if todo:
-            progress(f"{name}: {len(todo)} runs in this process")
-        for s in todo:
-            finished(*run_one(s))
+            progress(f"{name}: {len(todo)} runs " + (f"on {n} workers ({where})" if n
+                                                     else "in this process"))
+
+    n_workers, where = run_tasks(run_one, todo, lambda res: finished(*res), workers, scheduler,
+                                 started)
     return results, {"runs": len(specs), "ran": len(todo),
                      "wall_s": time.perf_counter() - wall0, "workers": n_workers,
                      "where": where}

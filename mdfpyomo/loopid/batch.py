@@ -12,7 +12,6 @@ processes, or an existing scheduler given its address (as
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import asdict
 from pathlib import Path
@@ -21,6 +20,7 @@ import numpy as np
 
 from mdfpyomo.loopid.identify import IdentConfig, identify
 from mdfpyomo.loopid.reader import LoopError, read_loop
+from mdfpyomo.parallel import run_tasks
 
 #: Loop files a folder argument contributes (not recursive).
 SUFFIXES = (".txt", ".csv", ".tsv")
@@ -61,6 +61,11 @@ def run_file(path: str, cfg: IdentConfig) -> dict:
             "wall_s": time.perf_counter() - t}
 
 
+def _run_file(task):
+    """:func:`run_file` of one ``(path, cfg)`` task."""
+    return run_file(*task)
+
+
 def run_files(files, cfg: IdentConfig, workers: int | None = None,
               scheduler: str | None = None, progress=print) -> tuple[list[dict], dict]:
     """Identify every file; returns (results in the files' order, summary).
@@ -84,35 +89,9 @@ def run_files(files, cfg: IdentConfig, workers: int | None = None,
         progress(f"[{len(results)}/{len(files)}] {res['path']}: {what} "
                  f"({res['wall_s']:.1f} s)")
 
-    where, n_workers = "serial (this process)", 0
-    if len(files) > 1 and (workers != 0 or scheduler):
-        # one BLAS thread per worker: the workers are the parallelism
-        for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-            os.environ.setdefault(var, "1")
-        from dask.distributed import Client, LocalCluster, as_completed
-
-        cluster = None
-        if scheduler:
-            client = Client(scheduler)
-            where = f"dask scheduler {scheduler}"
-        else:
-            n = workers or min(len(files), os.cpu_count() or 1)
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-            client = Client(cluster)
-            where = "dask LocalCluster"
-        try:
-            n_workers = len(client.scheduler_info()["workers"])
-            futures = [client.submit(run_file, f, cfg, pure=False) for f in files]
-            for fut in as_completed(futures):
-                finished(fut.result())
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    else:
-        for f in files:
-            finished(run_file(f, cfg))
+    n_workers, where = run_tasks(_run_file, [(f, cfg) for f in files], finished,
+                                 workers if len(files) > 1 else 0, scheduler,
+                                 single_thread_blas=True)
     wall = time.perf_counter() - t0
     summary = {"files": len(files), "failed": sum(bool(r["error"]) for r in results.values()),
                "wall_s": wall, "workers": n_workers, "where": where, "config": asdict(cfg)}
