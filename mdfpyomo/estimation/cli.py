@@ -4,7 +4,9 @@
 
     mdfpyomo fit LOG.csv [--params K_f K_T gamma1 ...] [--holdout FRACTION]
                  [--fix NAME=VALUE ...] [--fill-gaps SECONDS] [--x0 constant|nominal]
-                 [--x0-segment SECONDS]
+                 [--x0-segment SECONDS | --x0-segments N | --x0-breaks T1,T2,...]
+                 [--intervals hessian|hac|bootstrap] [--boot N] [--block SECONDS]
+                 [--seed N] [--workers N] [--scheduler ADDRESS]
                  [--sigma OUTPUT=STD ...] [--base-params FILE.toml]
                  [--allow-range COLUMN=LO:HI ...] [--allow-unidentifiable]
                  --out FIT.json [--plot FIT.png] [--out-params FILE.toml] [--quiet]
@@ -12,8 +14,8 @@
 A bad log or option is a one-line ``mdfpyomo: error: ...`` with exit code 2
 (``LogError`` / ``ParameterError``, turned into that by ``mdfpyomo.cli``);
 a fit that Ipopt cannot solve is a one-line error with exit code 1. Every
-path is checked when the command line is read (:mod:`mdfpyomo.paths`); the
-fit draws nothing at random, so it has no ``--seed``.
+path is checked when the command line is read (:mod:`mdfpyomo.paths`).
+Only the bootstrap draws at random: ``--seed`` seeds its blocks.
 
 A log whose flaps never move (``mdfpyomo.logs.unmoved_flaps``) cannot tell
 K_f, K_T and gamma1 apart from X0 and from each other: only their combined
@@ -25,11 +27,12 @@ runs).
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 from pathlib import Path
 
-from mdfpyomo.options import add_out, add_quiet, number
+from mdfpyomo.options import add_out, add_quiet, add_seed, number
 from mdfpyomo.parameters import ParameterError
 from mdfpyomo.paths import check_distinct, input_file, output_file
 
@@ -63,6 +66,27 @@ def add_parser(subparsers) -> None:
     p.add_argument("--x0-segment", type=number, default=None, metavar="SECONDS",
                    help="estimate X0 piecewise constant over segments of SECONDS "
                         "(slowly varying; default: one constant)")
+    p.add_argument("--x0-segments", type=int, default=None, metavar="N",
+                   help="estimate X0 piecewise constant over N equal segments of the fitted part")
+    p.add_argument("--x0-breaks", type=_breaks, default=None, metavar="T1,T2,...",
+                   help="estimate X0 piecewise constant, stepping at these times (s from the "
+                        "log's first row)")
+    p.add_argument("--intervals", choices=INTERVALS, default=DEFAULT_INTERVALS,
+                   help="confidence intervals: hac (default; sandwich covariance with the "
+                        "residuals' autocorrelation, Bartlett kernel, Andrews bandwidth), "
+                        "bootstrap (moving-block, refits on dask) or hessian (reduced Hessian, "
+                        "assumes white noise)")
+    p.add_argument("--boot", type=int, default=50, metavar="N",
+                   help="bootstrap refits (with --intervals bootstrap; default 50)")
+    p.add_argument("--block", type=number, default=None, metavar="SECONDS",
+                   help="bootstrap block length, s (default: the HAC bandwidth)")
+    add_seed(p, "the bootstrap's block draws")
+    p.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="bootstrap: dask LocalCluster processes (default min(N, CPUs); 0 refits "
+                        "in this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="bootstrap: address of an existing dask scheduler (e.g. "
+                        "tcp://host:8786) instead of a LocalCluster")
     p.add_argument("--sigma", action="append", default=[], metavar="OUTPUT=STD",
                    help="noise standard deviation of an output, log units (repeatable; "
                         "defaults: T_in 0.5, T_out 0.3, F_in 0.3, X_f 0.05)")
@@ -107,6 +131,24 @@ def _parse_sigma(items: list[str]) -> dict[str, float]:
     return sigma
 
 
+#: ``--intervals`` choices and default; as text for the reason of PARAMS_HELP
+#: (tests/test_cli.py checks them against fit.INTERVAL_METHODS and FitConfig).
+INTERVALS = ("hessian", "hac", "bootstrap")
+DEFAULT_INTERVALS = "hac"
+
+
+def _breaks(text: str) -> tuple:
+    """``--x0-breaks`` T1,T2,...: increasing times, s."""
+    try:
+        values = tuple(float(x) for x in text.split(",") if x.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected comma-separated times in s, "
+                                         "e.g. 1200,7200") from None
+    if not values or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected finite times in s, e.g. 1200,7200")
+    return values
+
+
 #: Parameters that only flap moves separate (module docstring).
 FLAP_PARAMS = ("K_f", "K_T", "gamma1")
 
@@ -137,16 +179,21 @@ def run(args) -> int:
     check_distinct({"--out": args.out, "--plot": args.plot, "--out-params": args.out_params},
                    {"LOG.csv": args.log, "--base-params": args.base_params})
     from mdfpyomo.estimation import report
-    from mdfpyomo.estimation.fit import DEFAULT_PARAMS, FitConfig, FitError, fit_log
+    from mdfpyomo.estimation.fit import (DEFAULT_PARAMS, BootstrapConfig, FitConfig, FitError,
+                                         fit_log)
     from mdfpyomo.logs import parse_range, read_log
     from mdfpyomo.parameters import load_parameters, parse_assignment
 
     fixed = dict(parse_assignment(text, "--fix") for text in args.fix)
     cfg = FitConfig(params=tuple(args.params or DEFAULT_PARAMS), holdout=args.holdout,
                     sigma=tuple(_parse_sigma(args.sigma).items()),
-                    x0=args.x0, x0_segment=args.x0_segment)
-    if args.x0_segment is not None and args.x0 == "nominal":
-        raise ParameterError("--x0-segment estimates X0: it cannot go with --x0 nominal")
+                    x0=args.x0, x0_segment=args.x0_segment, x0_segments=args.x0_segments,
+                    x0_breaks=args.x0_breaks or (), intervals=args.intervals,
+                    bootstrap=BootstrapConfig(n_boot=args.boot, block_s=args.block,
+                                              seed=args.seed, workers=args.workers,
+                                              scheduler=args.scheduler))
+    if cfg.x0_piecewise and args.x0 == "nominal":
+        raise ParameterError("X0 segments estimate X0: they cannot go with --x0 nominal")
     params = load_parameters(args.base_params)
     ranges = dict(parse_range(text) for text in args.allow_range)
     df, info = read_log(args.log, fill_gaps=args.fill_gaps, ranges=ranges)

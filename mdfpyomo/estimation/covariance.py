@@ -34,7 +34,7 @@ dominating the weakest direction.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pyomo.environ as pyo
@@ -66,6 +66,11 @@ class Covariance:
     warnings : one line per identifiability problem.
     nuisance_std : standard errors of the other degrees of freedom (initial
         state, X0 segments), name -> value.
+    method : how ``matrix`` was obtained: ``"hessian"``, ``"hac"`` or ``"bootstrap"``.
+    matrix_all : covariance of every degree of freedom (theta first).
+    hessian_r : reduced Hessian of Phi (all dofs), for the HAC sandwich.
+    basis : null-space basis Z (n_primals, n_d) of the constraint Jacobian:
+        the sensitivities of every primal to the dofs.
     """
 
     names: list
@@ -77,6 +82,10 @@ class Covariance:
     eigenvalues: list
     warnings: list
     nuisance_std: dict
+    method: str = "hessian"
+    matrix_all: np.ndarray | None = None
+    hessian_r: np.ndarray | None = None
+    basis: np.ndarray | None = field(default=None, repr=False)
 
 
 def _full_hessian(nlp) -> sp.csr_matrix:
@@ -85,7 +94,7 @@ def _full_hessian(nlp) -> sp.csr_matrix:
     return nlp.evaluate_hessian_lag().tocsr()
 
 
-def reduced_hessian(nlp, dof_vars) -> np.ndarray:
+def reduced_hessian(nlp, dof_vars, return_basis: bool = False):
     """Z^T (nabla^2 L) Z for the degrees of freedom ``dof_vars`` at the NLP's point.
 
     Parameters
@@ -95,9 +104,12 @@ def reduced_hessian(nlp, dof_vars) -> np.ndarray:
     dof_vars : Pyomo variables that are the degrees of freedom; every other
         primal must be determined by the (square) constraints.
 
+    return_basis : also return Z.
+
     Returns
     -------
-    (n_d, n_d) array, in the objective's own scaling.
+    (n_d, n_d) array, in the objective's own scaling; with ``return_basis``
+    the pair (that array, Z of shape (n_primals, n_d)).
 
     Raises
     ------
@@ -120,7 +132,8 @@ def reduced_hessian(nlp, dof_vars) -> np.ndarray:
     Z = np.zeros((n, len(d)))
     Z[d, np.arange(len(d))] = 1.0
     Z[s, :] = S
-    return Z.T @ (H @ Z)
+    Hr = Z.T @ (H @ Z)
+    return (Hr, Z) if return_basis else Hr
 
 
 def reduced_hessian_covariance(nlp, dof_vars, dof_names, obj_scale: float, phi: float,
@@ -136,7 +149,8 @@ def reduced_hessian_covariance(nlp, dof_vars, dof_names, obj_scale: float, phi: 
     n_obs : number of residuals.
     n_theta : how many of the dofs are reported parameters.
     """
-    Hr = reduced_hessian(nlp, dof_vars) * obj_scale
+    Hr, Z = reduced_hessian(nlp, dof_vars, return_basis=True)
+    Hr = Hr * obj_scale
     Hr = 0.5 * (Hr + Hr.T)
     n_d = len(dof_vars)
     s2 = phi / max(n_obs - n_d, 1)
@@ -198,4 +212,40 @@ def reduced_hessian_covariance(nlp, dof_vars, dof_names, obj_scale: float, phi: 
     nuisance_std = {n: float(all_std[i]) for i, n in enumerate(dof_names) if i >= n_theta}
     return Covariance(names=names, matrix=C, std=std, ci95=ci95, correlation=correlation,
                       sigma_scale=float(np.sqrt(s2)), eigenvalues=eig_list, warnings=warnings,
-                      nuisance_std=nuisance_std)
+                      nuisance_std=nuisance_std, matrix_all=C_all, hessian_r=Hr, basis=Z)
+
+
+def with_matrix(cov: Covariance, C_all: np.ndarray, values_all, dof_names, method: str) -> Covariance:
+    """``cov`` with its standard errors, intervals and correlation from another covariance.
+
+    The identifiability warnings and eigenvalues stay those of the reduced
+    Hessian (they are about the curvature, not about the noise model).
+
+    Parameters
+    ----------
+    cov : the reduced-Hessian result.
+    C_all : covariance of every degree of freedom, theta first, paper units squared.
+    values_all : the estimates of every degree of freedom.
+    dof_names : their names.
+    method : ``"hac"`` or ``"bootstrap"``.
+    """
+    n_theta = len(cov.names)
+    C_all = 0.5 * (C_all + C_all.T)
+    all_std = np.sqrt(np.clip(np.diag(C_all), 0.0, None))
+    C = C_all[:n_theta, :n_theta]
+    std_arr = all_std[:n_theta].copy()
+    for i, name in enumerate(cov.names):
+        if not np.isfinite(cov.std.get(name, np.inf)):
+            std_arr[i] = np.inf       # no curvature: no interval, whatever the method
+    values = np.asarray(values_all[:n_theta], dtype=float)
+    std = {n: float(s) for n, s in zip(cov.names, std_arr)}
+    ci95 = {n: [float(v - Z95 * s), float(v + Z95 * s)] for n, v, s in zip(cov.names, values, std_arr)}
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = C / np.outer(std_arr, std_arr)
+    correlation = {a: {b: (float(corr[i, j]) if np.isfinite(corr[i, j]) else None)
+                       for j, b in enumerate(cov.names)} for i, a in enumerate(cov.names)}
+    for a in cov.names:
+        correlation[a][a] = 1.0
+    nuisance_std = {n: float(all_std[i]) for i, n in enumerate(dof_names) if i >= n_theta}
+    return replace(cov, matrix=C, std=std, ci95=ci95, correlation=correlation,
+                   nuisance_std=nuisance_std, method=method, matrix_all=C_all)

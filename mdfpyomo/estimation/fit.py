@@ -48,6 +48,7 @@ The uncertainty of theta is in :mod:`mdfpyomo.estimation.covariance`.
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import math
 import time as _time
@@ -56,6 +57,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 import pyomo.environ as pyo
+import scipy.sparse as sp
 from pyomo.environ import units as u
 from pyomo.opt import TerminationCondition
 
@@ -88,8 +90,41 @@ FIT_SOLVER_OPTIONS = {"tol": 1e-8, "max_iter": 200, "mumps_scaling": 8,
                       "mumps_permuting_scaling": 0}
 
 
+#: Interval methods of ``FitConfig.intervals`` (docs/estimation.md, "Uncertainty").
+INTERVAL_METHODS = ("hessian", "hac", "bootstrap")
+
+
 class FitError(RuntimeError):
     """The fit could not be carried out (Ipopt failed); one-line message."""
+
+
+@dataclass(frozen=True)
+class BootstrapConfig:
+    """Moving-block bootstrap of the fit (:mod:`mdfpyomo.estimation.bootstrap`).
+
+    Attributes
+    ----------
+    n_boot : number of refits (>= 2).
+    block_s : block length, s; None: the HAC bandwidth (L + 1 samples).
+    seed : seed of the block draws; replicate i uses ``default_rng([seed, i])``.
+    workers : dask LocalCluster processes (None: min(n_boot, CPUs)); 0 refits
+        in this process.
+    scheduler : address of an existing dask scheduler (then ``workers`` is ignored).
+    """
+
+    n_boot: int = 50
+    block_s: float | None = None
+    seed: int = 0
+    workers: int | None = None
+    scheduler: str | None = None
+
+    def __post_init__(self):
+        if not self.n_boot >= 2:
+            raise ParameterError(f"--boot must be at least 2, got {self.n_boot}")
+        if self.block_s is not None and not self.block_s >= SAMPLE_TIME:
+            raise ParameterError(f"--block must be at least one sample, {SAMPLE_TIME:g} s")
+        if self.workers is not None and self.workers < 0:
+            raise ParameterError("--workers must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -109,6 +144,14 @@ class FitConfig:
         ``"constant"`` too.
     x0_segment : with X0 estimated: None for a constant X0, or the
         length of the segments over which X0 is piecewise constant, s.
+    x0_segments : X0 piecewise constant over this many equal segments of the
+        fitted part (instead of ``x0_segment``).
+    x0_breaks : X0 piecewise constant, stepping at these times (s from the
+        log's first row) (instead of the two above).
+    intervals : how the intervals are computed: ``"hessian"`` (reduced
+        Hessian, white noise), ``"hac"`` (sandwich with the residuals'
+        autocorrelation) or ``"bootstrap"`` (moving-block bootstrap).
+    bootstrap : settings of the bootstrap.
     solver_options : extra Ipopt options (name, value) pairs.
     dryer : dryer block options.
     """
@@ -118,8 +161,18 @@ class FitConfig:
     sigma: tuple = tuple(MEASUREMENT_NOISE_STD.items())
     x0: str = "constant"
     x0_segment: float | None = None
+    x0_segments: int | None = None
+    x0_breaks: tuple = ()
+    intervals: str = "hac"
+    bootstrap: BootstrapConfig = BootstrapConfig()
     solver_options: tuple = ()
     dryer: DryerConfig = DryerConfig()
+
+    @property
+    def x0_piecewise(self) -> bool:
+        """Whether X0 is piecewise constant (any of the three segment options)."""
+        return (self.x0_segment is not None or self.x0_segments is not None
+                or bool(self.x0_breaks))
 
     def __post_init__(self):
         if len(set(self.params)) != len(self.params):
@@ -138,6 +191,47 @@ class FitConfig:
             raise ParameterError(f"x0 must be 'constant' or 'nominal', not {self.x0!r}")
         if self.x0_segment is not None and not self.x0_segment >= SAMPLE_TIME:
             raise ParameterError(f"--x0-segment must be at least {SAMPLE_TIME:g} s")
+        given = [name for name, v in (("--x0-segment", self.x0_segment),
+                                      ("--x0-segments", self.x0_segments),
+                                      ("--x0-breaks", self.x0_breaks or None)) if v is not None]
+        if len(given) > 1:
+            raise ParameterError(f"{given[0]} and {given[1]} both set the X0 segments: give one")
+        if self.x0_segments is not None and not self.x0_segments >= 1:
+            raise ParameterError(f"--x0-segments must be at least 1, got {self.x0_segments}")
+        br = list(self.x0_breaks)
+        if any(not b > 0 for b in br) or any(b2 <= b1 for b1, b2 in zip(br, br[1:])):
+            raise ParameterError(f"--x0-breaks must be increasing times > 0 s, got "
+                                 f"{','.join(f'{b:g}' for b in br)}")
+        if self.intervals not in INTERVAL_METHODS:
+            raise ParameterError(f"intervals must be one of {', '.join(INTERVAL_METHODS)}, "
+                                 f"not {self.intervals!r}")
+
+
+def x0_segment_bounds(cfg: FitConfig, t_fit_end: float) -> list[tuple[float, float]]:
+    """The X0 segments (start, end), s from the log's first row, over the fitted part.
+
+    One segment [0, t_fit_end] for a constant X0.
+
+    Raises
+    ------
+    ParameterError
+        If a break of ``x0_breaks`` is not inside the fitted part.
+    """
+    t_end = max(t_fit_end, SAMPLE_TIME)
+    if cfg.x0_breaks:
+        late = [b for b in cfg.x0_breaks if b >= t_end]
+        if late:
+            raise ParameterError(f"--x0-breaks {late[0]:g} s is not inside the fitted part "
+                                 f"of the log (0..{t_end:g} s)")
+        edges = [0.0, *map(float, cfg.x0_breaks), t_end]
+    elif cfg.x0_segments is not None:
+        edges = [t_end * k / cfg.x0_segments for k in range(cfg.x0_segments + 1)]
+    elif cfg.x0_segment is not None:
+        n_seg = max(1, int(math.ceil(t_end / cfg.x0_segment - 1e-9)))
+        edges = [min(k * cfg.x0_segment, t_end) for k in range(n_seg + 1)]
+    else:
+        edges = [0.0, t_end]
+    return list(zip(edges[:-1], edges[1:]))
 
 
 @dataclass(frozen=True)
@@ -167,6 +261,13 @@ class FitResult:
     fixed : parameter values held fixed in the fit (estimable names).
     stiction : f_s estimate per flap (only with ``f_s``).
     log : :class:`LogInfo` summary.
+    intervals : the interval method used and what it needed: ``method``,
+        ``hac_bandwidth`` (samples), the Hessian and HAC ``std`` of theta
+        side by side, the bootstrap's settings and replicates (if run).
+    diagnostics : :func:`mdfpyomo.estimation.diagnostics.diagnose` of the
+        fitted residuals.
+    x0_segments : per X0 segment {start_s, end_s, value, std, ci95} (X0
+        piecewise only).
     """
 
     values: dict
@@ -190,6 +291,9 @@ class FitResult:
     fixed: dict = field(default_factory=dict)
     stiction: dict = field(default_factory=dict)
     log: dict = field(default_factory=dict)
+    intervals: dict = field(default_factory=dict)
+    diagnostics: dict = field(default_factory=dict)
+    x0_segments: list = field(default_factory=list)
 
 
 # ---------------------------------------------------------------------------
@@ -274,7 +378,7 @@ def _units(var):
 
 
 def build_fit_model(df: pd.DataFrame, params: Parameters, cfg: FitConfig, n_fit: int,
-                    skip_rows: dict | None = None):
+                    skip_rows: dict | None = None, sample_weights: bool = False):
     """The least-squares problem over a whole log (see the module docstring).
 
     Parameters
@@ -284,6 +388,8 @@ def build_fit_model(df: pd.DataFrame, params: Parameters, cfg: FitConfig, n_fit:
     cfg : what to estimate.
     n_fit : rows 0..n_fit-1 carry residuals.
     skip_rows : per output, row indices without residuals (filled gaps).
+    sample_weights : give each fitted row a mutable weight ``m.w[k]``
+        (default 1) on its squared residuals (the bootstrap's block counts).
 
     Returns
     -------
@@ -317,28 +423,29 @@ def build_fit_model(df: pd.DataFrame, params: Parameters, cfg: FitConfig, n_fit:
     # X0: fixed at every point, a constant, or piecewise constant per segment
     theta_names = [p for p in cfg.params if p in PARAMETER_VARS]
     m.x0_estimated = "X0" in cfg.params
+    piecewise = m.x0_estimated and cfg.x0_piecewise
     if m.x0_estimated:
         t_fit_end = (n_fit - 1) * SAMPLE_TIME
-        seg_len = cfg.x0_segment or max(t_fit_end, SAMPLE_TIME)
-        n_seg = max(1, int(math.ceil(t_fit_end / seg_len - 1e-9)))
-        m.x0_segments = [(k * seg_len, min((k + 1) * seg_len, t_fit_end)) for k in range(n_seg)]
+        m.x0_segments = x0_segment_bounds(cfg, t_fit_end)
+        n_seg = len(m.x0_segments)
+        starts = [a for a, _ in m.x0_segments]
         m.X0_seg = pyo.Var(range(n_seg), initialize=params.operating.X0, bounds=(1.0, 95.0),
                            units=u.percent, doc="X0 per segment, % wet basis")
 
         def seg_of(t):
             # inputs of sample k hold over (t_k, t_k+1]: the segment of sample k
             k = sample_index(time, t)
-            return min(int((k * SAMPLE_TIME - t0) // seg_len), n_seg - 1)
+            return min(bisect.bisect_right(starts, k * SAMPLE_TIME + 1e-9) - 1, n_seg - 1)
         for t in time:
             b.X0[t].unfix()
         m.X0_seg_eqn = pyo.Constraint(list(time), rule=lambda m, t: m.dryer.X0[t] == m.X0_seg[seg_of(t)])
-    m.theta_names = theta_names + (["X0"] if m.x0_estimated and cfg.x0_segment is None else [])
+    m.theta_names = theta_names + (["X0"] if m.x0_estimated and not piecewise else [])
     m.theta_vars = [getattr(b, p) for p in theta_names]
-    if m.x0_estimated and cfg.x0_segment is None:
+    if m.x0_estimated and not piecewise:
         m.theta_vars.append(m.X0_seg[0])
     m.nuisance_names = ["T_t0", "X_f0", "X_hist0"]
     m.nuisance_vars = [b.T_t[t0], b.X_f[t0], m.X_hist0]
-    if m.x0_estimated and cfg.x0_segment is not None:
+    if piecewise:
         m.nuisance_names += [f"X0[{k}]" for k in range(len(m.x0_segments))]
         m.nuisance_vars += [m.X0_seg[k] for k in range(len(m.x0_segments))]
 
@@ -356,8 +463,15 @@ def build_fit_model(df: pd.DataFrame, params: Parameters, cfg: FitConfig, n_fit:
 
     # Phi / N_obs: O(1) at the optimum whatever the log's length, which keeps
     # Ipopt's tolerances meaningful; the covariance multiplies N_obs back.
-    m.obj = pyo.Objective(expr=sum(m.residual[i] ** 2 for i in m.residual_index)
-                          / max(m.n_obs, 1))
+    m.output_vars = [getattr(m.dryer, o)[m.points[k]] for o, k in m.residual_index]
+    if sample_weights:
+        m.w = pyo.Param(range(n_fit), initialize=1.0, mutable=True,
+                        doc="bootstrap weight of each fitted row")
+        m.obj = pyo.Objective(expr=sum(m.w[i[1]] * m.residual[i] ** 2 for i in m.residual_index)
+                              / max(m.n_obs, 1))
+    else:
+        m.obj = pyo.Objective(expr=sum(m.residual[i] ** 2 for i in m.residual_index)
+                              / max(m.n_obs, 1))
     return m
 
 
@@ -390,13 +504,13 @@ def _ok(results) -> bool:
                                                     TerminationCondition.locallyOptimal)
 
 
-def _simulated_model(df, params, cfg, n_fit, skip, options):
+def _simulated_model(df, params, cfg, n_fit, skip, options, sample_weights=False):
     """Build the fit model and simulate it at ``params`` (every dof fixed).
 
     Returns (model, timings) with the build, init and simulate wall times.
     """
     t0 = _time.perf_counter()
-    m = build_fit_model(df, params, cfg, n_fit, skip)
+    m = build_fit_model(df, params, cfg, n_fit, skip, sample_weights)
     t_built = _time.perf_counter()
     ss = initialize_from_steady_state(m.dryer, params, cfg.dryer, fix_initial=True)
     m.X_hist0.set_value(ss["X"])
@@ -465,7 +579,9 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
     FitError
         If Ipopt fails on the simulation at the initial guess or on the fit.
     """
-    from mdfpyomo.estimation.covariance import reduced_hessian_covariance
+    from mdfpyomo.estimation import diagnostics
+    from mdfpyomo.estimation.covariance import Z95, reduced_hessian_covariance, with_matrix
+    from mdfpyomo.estimation.hac import sandwich
 
     t_start = _time.perf_counter()
     fixed = dict(fixed or {})
@@ -476,8 +592,8 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
     # X0 is unmeasured: estimated (as the MHE does online) unless held
     if cfg.x0 == "constant" and "X0" not in fixed and "X0" not in cfg.params:
         cfg = dataclasses.replace(cfg, params=tuple(cfg.params) + ("X0",))
-    if cfg.x0_segment is not None and "X0" not in cfg.params:
-        raise ParameterError("an X0 segment length needs X0 estimated (not held by --fix X0)")
+    if cfg.x0_piecewise and "X0" not in cfg.params:
+        raise ParameterError("X0 segments need X0 estimated (not held by --fix X0 or --x0 nominal)")
     n = len(df)
     n_hold = int(round(cfg.holdout * n))
     n_fit = n - n_hold
@@ -506,12 +622,44 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
     dof_names = m.theta_names + m.nuisance_names
     cov = reduced_hessian_covariance(nlp, dof_vars, dof_names, obj_scale=m.n_obs,
                                      phi=phi, n_obs=m.n_obs, n_theta=len(m.theta_vars))
+    dof_values = np.array([float(pyo.value(v)) for v in dof_vars])
+    intervals = {"method": cfg.intervals, "std_hessian": dict(cov.std)}
+    if cfg.intervals != "hessian":
+        # the Hessian intervals stay as fast as they were: no scores for them
+        scores = sample_scores(m, nlp, cov.basis, dict(cfg.sigma))
+        C_hac, bandwidth = sandwich(0.5 * cov.hessian_r, scores, n_dof=len(dof_vars))
+        cov_hac = with_matrix(cov, C_hac, dof_values, dof_names, "hac")
+        intervals.update({"hac_bandwidth": bandwidth, "hac_bandwidth_s": bandwidth * SAMPLE_TIME,
+                          "std_hac": dict(cov_hac.std)})
+        if cfg.intervals == "hac":
+            cov = cov_hac
     t_cov = _time.perf_counter()
+    if cfg.intervals == "bootstrap":
+        from mdfpyomo.estimation.bootstrap import run_bootstrap
+
+        bcfg = cfg.bootstrap
+        block = bcfg.block_s if bcfg.block_s is not None else (bandwidth + 1) * SAMPLE_TIME
+        boot = run_bootstrap(df, params0, cfg, n_fit, skip, dict(zip(dof_names, dof_values)),
+                             block_s=block)
+        intervals["bootstrap"] = boot.summary()
+        intervals["std_bootstrap"] = {}
+        if boot.n_ok >= 2:
+            cov = with_matrix(cov, boot.covariance(dof_names), dof_values, dof_names, "bootstrap")
+            intervals["std_bootstrap"] = dict(cov.std)
+        else:
+            raise FitError(f"the bootstrap needs at least 2 converged refits, "
+                           f"{boot.n_ok} of {bcfg.n_boot} converged")
+    t_boot = _time.perf_counter()
 
     values = {name: float(pyo.value(v)) for name, v in zip(m.theta_names, m.theta_vars)}
     nuisance = {name: float(pyo.value(v)) for name, v in zip(m.nuisance_names, m.nuisance_vars)}
-    if m.x0_estimated and cfg.x0_segment is not None:
+    x0_segments = []
+    if m.x0_estimated and cfg.x0_piecewise:
         nuisance["X0_segments_s"] = [list(s) for s in m.x0_segments]
+        for k, (a, b_) in enumerate(m.x0_segments):
+            v, sd = nuisance[f"X0[{k}]"], cov.nuisance_std[f"X0[{k}]"]
+            x0_segments.append({"start_s": a, "end_s": b_, "value": v, "std": sd,
+                                "ci95": [v - Z95 * sd, v + Z95 * sd]})
 
     traj = trajectory(m, df)
     rmse, hold = {}, {}
@@ -526,8 +674,18 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
         if hold_rows.any():
             hold[o] = float(np.sqrt(np.mean(err[hold_rows] ** 2)))
 
+    res, res_t = {}, {}
+    for o in OUTPUTS:
+        keep = (traj["part"] == "fit").to_numpy().copy()
+        if skip and o in skip:
+            keep[list(skip[o])] = False
+        res[o] = (traj[f"{o}_meas"] - traj[f"{o}_pred"]).to_numpy()[keep]
+        res_t[o] = traj["time_s"].to_numpy()[keep] - float(traj["time_s"].iloc[0])
+    diag = diagnostics.diagnose(res, res_t, dict(cfg.sigma))
+
     stiction = {}
     warnings = list(cov.warnings)
+    warnings += diagnostics.warnings(diag, cfg.intervals, bool(m.x0_estimated and cfg.x0_piecewise))
     for name, var in zip(m.theta_names, m.theta_vars):
         lb, ub = var.bounds
         for bound, side in ((lb, "lower"), (ub, "upper")):
@@ -559,11 +717,57 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
         nuisance=nuisance, nuisance_std=cov.nuisance_std, rmse=rmse, holdout_rmse=hold, n_samples=n, n_fit=n_fit,
         objective=float(phi), sigma_scale=cov.sigma_scale, iterations=int(iterations),
         wall_time_s=wall,
-        timings={**timings, "solve_s": t_solved - t_sim, "covariance_s": t_cov - t_solved},
+        timings={**timings, "solve_s": t_solved - t_sim, "covariance_s": t_cov - t_solved,
+                 **({"bootstrap_s": t_boot - t_cov} if cfg.intervals == "bootstrap" else {})},
         solver_status=status, warnings=tuple(warnings), trajectory=traj,
         fixed={k: params.get(k) for k in ESTIMABLE
                if k != "f_s" and k not in cfg.params},
-        stiction=stiction, log=info.as_dict() if info is not None else {})
+        stiction=stiction, log=info.as_dict() if info is not None else {},
+        intervals=intervals, diagnostics=diag, x0_segments=x0_segments)
+
+
+def sample_scores(m, nlp, basis: np.ndarray, sigma: dict) -> np.ndarray:
+    """Per-sample scores g_k = J_k' r_k of a solved fit model (:mod:`~mdfpyomo.estimation.hac`).
+
+    Parameters
+    ----------
+    m : the solved fit model.
+    nlp : its PyomoNLP.
+    basis : Z of :func:`~mdfpyomo.estimation.covariance.reduced_hessian`:
+        row i is d x_i / d dofs.
+    sigma : noise level per output.
+
+    Returns
+    -------
+    (n_fit, n_d) array; a row's outputs without a residual (filled) add nothing.
+    """
+    # the outputs are Vars (X_f, T_out) or Expressions of Vars (F_in, T_in):
+    # d y / d dofs = sum_v (d y / d v) Z[v], the partials by reverse AD
+    from pyomo.common.collections import ComponentMap
+    from pyomo.core.expr.calculus.diff_with_pyomo import reverse_ad
+
+    col = ComponentMap((v, j) for j, v in enumerate(nlp.get_pyomo_variables()))
+    rows, cols, vals = [], [], []
+    for i, y in enumerate(m.output_vars):
+        if y.is_variable_type():
+            partials = ((y, 1.0),)
+        else:
+            partials = reverse_ad(y.expr).items()
+        for v, dv in partials:
+            j = col.get(v) if getattr(v, "is_variable_type", lambda: False)() else None
+            if j is not None and dv != 0:
+                rows.append(i)
+                cols.append(j)
+                vals.append(float(dv))
+    D = sp.csr_matrix((vals, (rows, cols)), shape=(len(m.output_vars), basis.shape[0]))
+    # r = (y_meas - y) / sigma, so d r / d dofs = -(d y / d dofs) / sigma
+    inv_sig = np.array([1.0 / sigma[o] for o, _ in m.residual_index])
+    J = -(D @ basis) * inv_sig[:, None]
+    r = np.array([pyo.value(m.residual[i]) for i in m.residual_index])
+    rows = np.array([k for _, k in m.residual_index])
+    g = np.zeros((m.n_fit, basis.shape[1]))
+    np.add.at(g, rows, J * r[:, None])
+    return g
 
 
 def trajectory(m, df: pd.DataFrame) -> pd.DataFrame:
