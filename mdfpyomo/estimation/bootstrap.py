@@ -150,8 +150,8 @@ def refit(payload: dict, i: int) -> tuple[int, list]:
         ok = _ok(results)
     except Exception:  # noqa: BLE001 - a failed refit is a NaN replicate, counted in the report
         ok = False
-    dofs = m.theta_vars + m.nuisance_vars
-    return i, [float(pyo.value(v)) if ok else math.nan for v in dofs]
+    dofs = dict(zip(m.theta_names + m.nuisance_names, m.theta_vars + m.nuisance_vars))
+    return i, [float(pyo.value(dofs[name])) if ok else math.nan for name in payload["estimate"]]
 
 
 def run_bootstrap(df, params, cfg, n_fit: int, skip, estimate: dict, block_s: float,

@@ -71,6 +71,8 @@ class Covariance:
     hessian_r : reduced Hessian of Phi (all dofs), for the HAC sandwich.
     basis : null-space basis Z (n_primals, n_d) of the constraint Jacobian:
         the sensitivities of every primal to the dofs.
+    perturb : the primals' response to a perturbation of the constraints
+        (:func:`reduced_hessian`).
     """
 
     names: list
@@ -86,6 +88,7 @@ class Covariance:
     matrix_all: np.ndarray | None = None
     hessian_r: np.ndarray | None = None
     basis: np.ndarray | None = field(default=None, repr=False)
+    perturb: object = field(default=None, repr=False)
 
 
 def _full_hessian(nlp) -> sp.csr_matrix:
@@ -104,12 +107,14 @@ def reduced_hessian(nlp, dof_vars, return_basis: bool = False):
     dof_vars : Pyomo variables that are the degrees of freedom; every other
         primal must be determined by the (square) constraints.
 
-    return_basis : also return Z.
+    return_basis : also return Z and a function of the constraint perturbations.
 
     Returns
     -------
     (n_d, n_d) array, in the objective's own scaling; with ``return_basis``
-    the pair (that array, Z of shape (n_primals, n_d)).
+    the triple (that array, Z of shape (n_primals, n_d), ``perturb``) where
+    ``perturb(dc_db)`` maps a (n_constraints, m) perturbation of the
+    constraints to the primals' response (n_primals, m) with the dofs held.
 
     Raises
     ------
@@ -133,7 +138,16 @@ def reduced_hessian(nlp, dof_vars, return_basis: bool = False):
     Z[d, np.arange(len(d))] = 1.0
     Z[s, :] = S
     Hr = Z.T @ (H @ Z)
-    return (Hr, Z) if return_basis else Hr
+    if not return_basis:
+        return Hr
+
+    def perturb(dc_db: np.ndarray) -> np.ndarray:
+        # the states' response to perturbing constraints by dc/db, dofs held:
+        # J_s ds + dc/db db = 0
+        dx = np.zeros((n, dc_db.shape[1]))
+        dx[s, :] = -lu.solve(np.asarray(dc_db, dtype=float))
+        return dx
+    return Hr, Z, perturb
 
 
 def reduced_hessian_covariance(nlp, dof_vars, dof_names, obj_scale: float, phi: float,
@@ -149,7 +163,7 @@ def reduced_hessian_covariance(nlp, dof_vars, dof_names, obj_scale: float, phi: 
     n_obs : number of residuals.
     n_theta : how many of the dofs are reported parameters.
     """
-    Hr, Z = reduced_hessian(nlp, dof_vars, return_basis=True)
+    Hr, Z, perturb = reduced_hessian(nlp, dof_vars, return_basis=True)
     Hr = Hr * obj_scale
     Hr = 0.5 * (Hr + Hr.T)
     n_d = len(dof_vars)
@@ -212,10 +226,12 @@ def reduced_hessian_covariance(nlp, dof_vars, dof_names, obj_scale: float, phi: 
     nuisance_std = {n: float(all_std[i]) for i, n in enumerate(dof_names) if i >= n_theta}
     return Covariance(names=names, matrix=C, std=std, ci95=ci95, correlation=correlation,
                       sigma_scale=float(np.sqrt(s2)), eigenvalues=eig_list, warnings=warnings,
-                      nuisance_std=nuisance_std, matrix_all=C_all, hessian_r=Hr, basis=Z)
+                      nuisance_std=nuisance_std, matrix_all=C_all, hessian_r=Hr, basis=Z,
+                      perturb=perturb)
 
 
-def with_matrix(cov: Covariance, C_all: np.ndarray, values_all, dof_names, method: str) -> Covariance:
+def with_matrix(cov: Covariance, C_all: np.ndarray, values_all, dof_names, method: str,
+                z: float = Z95) -> Covariance:
     """``cov`` with its standard errors, intervals and correlation from another covariance.
 
     The identifiability warnings and eigenvalues stay those of the reduced
@@ -228,6 +244,7 @@ def with_matrix(cov: Covariance, C_all: np.ndarray, values_all, dof_names, metho
     values_all : the estimates of every degree of freedom.
     dof_names : their names.
     method : ``"hac"`` or ``"bootstrap"``.
+    z : critical value of the 95 % intervals (value +- z std).
     """
     n_theta = len(cov.names)
     C_all = 0.5 * (C_all + C_all.T)
@@ -239,7 +256,7 @@ def with_matrix(cov: Covariance, C_all: np.ndarray, values_all, dof_names, metho
             std_arr[i] = np.inf       # no curvature: no interval, whatever the method
     values = np.asarray(values_all[:n_theta], dtype=float)
     std = {n: float(s) for n, s in zip(cov.names, std_arr)}
-    ci95 = {n: [float(v - Z95 * s), float(v + Z95 * s)] for n, v, s in zip(cov.names, values, std_arr)}
+    ci95 = {n: [float(v - z * s), float(v + z * s)] for n, v, s in zip(cov.names, values, std_arr)}
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = C / np.outer(std_arr, std_arr)
     correlation = {a: {b: (float(corr[i, j]) if np.isfinite(corr[i, j]) else None)

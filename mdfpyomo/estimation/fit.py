@@ -581,7 +581,7 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
     """
     from mdfpyomo.estimation import diagnostics
     from mdfpyomo.estimation.covariance import Z95, reduced_hessian_covariance, with_matrix
-    from mdfpyomo.estimation.hac import sandwich
+    from mdfpyomo.estimation.hac import fixed_b_critical, sandwich
 
     t_start = _time.perf_counter()
     fixed = dict(fixed or {})
@@ -624,13 +624,22 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
                                      phi=phi, n_obs=m.n_obs, n_theta=len(m.theta_vars))
     dof_values = np.array([float(pyo.value(v)) for v in dof_vars])
     intervals = {"method": cfg.intervals, "std_hessian": dict(cov.std)}
+    step_test = None
     if cfg.intervals != "hessian":
         # the Hessian intervals stay as fast as they were: no scores for them
-        scores = sample_scores(m, nlp, cov.basis, dict(cfg.sigma))
+        D, r, sample = output_jacobian(m, nlp, dict(cfg.sigma))
+        J = D @ cov.basis
+        scores = per_sample(J * r[:, None], sample, m.n_fit)
         C_hac, bandwidth = sandwich(0.5 * cov.hessian_r, scores, n_dof=len(dof_vars))
-        cov_hac = with_matrix(cov, C_hac, dof_values, dof_names, "hac")
+        if m.x0_estimated:
+            k_grid = diagnostics.break_grid(m.n_fit)
+            Jb = D @ x0_step_directions(m, nlp, cov.perturb, k_grid * SAMPLE_TIME)
+            step_test = diagnostics.break_test(J, Jb, r, sample, m.n_fit, 0.5 * cov.hessian_r,
+                                               bandwidth, k_grid * SAMPLE_TIME)
+        z_hac = fixed_b_critical(bandwidth / m.n_fit)
+        cov_hac = with_matrix(cov, C_hac, dof_values, dof_names, "hac", z=z_hac)
         intervals.update({"hac_bandwidth": bandwidth, "hac_bandwidth_s": bandwidth * SAMPLE_TIME,
-                          "std_hac": dict(cov_hac.std)})
+                          "hac_critical_value": z_hac, "std_hac": dict(cov_hac.std)})
         if cfg.intervals == "hac":
             cov = cov_hac
     t_cov = _time.perf_counter()
@@ -653,13 +662,14 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
 
     values = {name: float(pyo.value(v)) for name, v in zip(m.theta_names, m.theta_vars)}
     nuisance = {name: float(pyo.value(v)) for name, v in zip(m.nuisance_names, m.nuisance_vars)}
+    z = intervals.get("hac_critical_value", Z95) if cov.method == "hac" else Z95
     x0_segments = []
     if m.x0_estimated and cfg.x0_piecewise:
         nuisance["X0_segments_s"] = [list(s) for s in m.x0_segments]
         for k, (a, b_) in enumerate(m.x0_segments):
             v, sd = nuisance[f"X0[{k}]"], cov.nuisance_std[f"X0[{k}]"]
             x0_segments.append({"start_s": a, "end_s": b_, "value": v, "std": sd,
-                                "ci95": [v - Z95 * sd, v + Z95 * sd]})
+                                "ci95": [v - z * sd, v + z * sd]})
 
     traj = trajectory(m, df)
     rmse, hold = {}, {}
@@ -674,14 +684,14 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
         if hold_rows.any():
             hold[o] = float(np.sqrt(np.mean(err[hold_rows] ** 2)))
 
-    res, res_t = {}, {}
+    res = {}
     for o in OUTPUTS:
         keep = (traj["part"] == "fit").to_numpy().copy()
         if skip and o in skip:
             keep[list(skip[o])] = False
         res[o] = (traj[f"{o}_meas"] - traj[f"{o}_pred"]).to_numpy()[keep]
-        res_t[o] = traj["time_s"].to_numpy()[keep] - float(traj["time_s"].iloc[0])
-    diag = diagnostics.diagnose(res, res_t, dict(cfg.sigma))
+    diag = diagnostics.diagnose(res, dict(cfg.sigma))
+    diag["x0_step"] = step_test
 
     stiction = {}
     warnings = list(cov.warnings)
@@ -726,48 +736,70 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
         intervals=intervals, diagnostics=diag, x0_segments=x0_segments)
 
 
-def sample_scores(m, nlp, basis: np.ndarray, sigma: dict) -> np.ndarray:
-    """Per-sample scores g_k = J_k' r_k of a solved fit model (:mod:`~mdfpyomo.estimation.hac`).
+def output_jacobian(m, nlp, sigma: dict):
+    """Sensitivities of the weighted residuals to the primals, and the residuals.
 
     Parameters
     ----------
-    m : the solved fit model.
-    nlp : its PyomoNLP.
-    basis : Z of :func:`~mdfpyomo.estimation.covariance.reduced_hessian`:
-        row i is d x_i / d dofs.
-    sigma : noise level per output.
+    m : the solved fit model; nlp : its PyomoNLP; sigma : noise level per output.
 
     Returns
     -------
-    (n_fit, n_d) array; a row's outputs without a residual (filled) add nothing.
+    (D, r, rows): D sparse (N_obs, n_primals) with d r_i / d x_j, r the
+    weighted residuals, rows the sample index k of each residual.
     """
     # the outputs are Vars (X_f, T_out) or Expressions of Vars (F_in, T_in):
-    # d y / d dofs = sum_v (d y / d v) Z[v], the partials by reverse AD
+    # d y / d x by reverse AD of each output
     from pyomo.common.collections import ComponentMap
     from pyomo.core.expr.calculus.diff_with_pyomo import reverse_ad
 
     col = ComponentMap((v, j) for j, v in enumerate(nlp.get_pyomo_variables()))
     rows, cols, vals = [], [], []
-    for i, y in enumerate(m.output_vars):
-        if y.is_variable_type():
-            partials = ((y, 1.0),)
-        else:
-            partials = reverse_ad(y.expr).items()
+    for i, ((o, _), y) in enumerate(zip(m.residual_index, m.output_vars)):
+        partials = ((y, 1.0),) if y.is_variable_type() else reverse_ad(y.expr).items()
         for v, dv in partials:
             j = col.get(v) if getattr(v, "is_variable_type", lambda: False)() else None
             if j is not None and dv != 0:
                 rows.append(i)
                 cols.append(j)
-                vals.append(float(dv))
-    D = sp.csr_matrix((vals, (rows, cols)), shape=(len(m.output_vars), basis.shape[0]))
-    # r = (y_meas - y) / sigma, so d r / d dofs = -(d y / d dofs) / sigma
-    inv_sig = np.array([1.0 / sigma[o] for o, _ in m.residual_index])
-    J = -(D @ basis) * inv_sig[:, None]
+                # r = (y_meas - y) / sigma
+                vals.append(-float(dv) / sigma[o])
+    D = sp.csr_matrix((vals, (rows, cols)), shape=(len(m.output_vars), nlp.n_primals()))
     r = np.array([pyo.value(m.residual[i]) for i in m.residual_index])
-    rows = np.array([k for _, k in m.residual_index])
-    g = np.zeros((m.n_fit, basis.shape[1]))
-    np.add.at(g, rows, J * r[:, None])
+    sample = np.array([k for _, k in m.residual_index])
+    return D, r, sample
+
+
+def per_sample(values: np.ndarray, sample: np.ndarray, n: int) -> np.ndarray:
+    """Sum the rows of ``values`` (N_obs, p) by sample: (n, p)."""
+    g = np.zeros((n, values.shape[1]))
+    np.add.at(g, sample, values)
     return g
+
+
+def x0_step_directions(m, nlp, perturb, times: np.ndarray) -> np.ndarray:
+    """The primals' response to a unit X0 step at each of ``times`` (s), the dofs held.
+
+    The step raises X0[t] for t >= T over the X0 profile of the fit
+    (constant or piecewise), by perturbing the constraints X0[t] = X0_seg.
+
+    Returns
+    -------
+    (n_primals, len(times)) array.
+    """
+    tpts = list(m.time)
+    cons = [m.X0_seg_eqn[t] for t in tpts]
+    ci = np.asarray(nlp.get_constraint_indices(cons))
+    xi = np.asarray(nlp.get_primal_indices([m.dryer.X0[t] for t in tpts]))
+    J = nlp.evaluate_jacobian().tocsr()
+    coef = np.asarray(J[ci, xi]).ravel()
+    tk = np.array([sample_index(m.time, t) * SAMPLE_TIME for t in tpts])
+    dc = np.zeros((nlp.n_constraints(), len(times)))
+    for j, T in enumerate(times):
+        sel = tk >= T - 1e-9
+        # c + p delta = 0 moves X0[t] by delta when p = -dc/dX0[t]
+        dc[ci[sel], j] = -coef[sel]
+    return perturb(dc)
 
 
 def trajectory(m, df: pd.DataFrame) -> pd.DataFrame:

@@ -28,7 +28,15 @@ g_k,a = rho_a g_k-1,a + e to each standardized score component a, then::
             / sum_a 1 / (1 - rho_a)^4
     L = 1.1447 (alpha n)^(1/3)
 
-(rounded up, at most n - 1).  The components are standardized (Andrews
+(rounded up, at most n - 1).  The 95 % intervals use the fixed-b critical
+value of Kiefer and Vogelsang (2005) for the Bartlett kernel with
+b = L / n instead of 1.96::
+
+    c(b) = 1.96 + 2.9694 b + 0.4160 b^2 - 0.5324 b^3
+
+which corrects the Bartlett estimator's downward bias and randomness when
+the bandwidth is a sizeable share of the log (strong autocorrelation);
+c -> 1.96 as b -> 0 (white residuals).  The components are standardized (Andrews
 weights them by sigma_a^4, which would let the parameter with the largest
 units choose the bandwidth).  A small-sample factor n / (n - n_d) is applied.
 
@@ -50,6 +58,16 @@ ANDREWS_BARTLETT = 1.1447
 RHO_MAX = 0.99
 #: Sokal's window constant for the integrated autocorrelation time.
 SOKAL_C = 5.0
+
+
+def fixed_b_critical(b: float) -> float:
+    """Two-sided 95 % critical value of a Bartlett-HAC t-statistic at bandwidth ratio b = L / n.
+
+    Kiefer & Vogelsang (2005), their fitted polynomial for the Bartlett
+    kernel (97.5 % quantile); b is clipped to [0, 1].
+    """
+    b = float(min(max(b, 0.0), 1.0))
+    return 1.959963984540054 + 2.9694 * b + 0.4160 * b ** 2 - 0.5324 * b ** 3
 
 
 def autocorrelation(x: np.ndarray, max_lag: int | None = None) -> np.ndarray:

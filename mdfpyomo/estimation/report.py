@@ -8,7 +8,15 @@ FIT.json::
      "n_samples", "n_fit", "wall_time_s", "solver_status",
      "iterations", "objective", "sigma_scale", "weights": {output: 1/sigma^2},
      "initial_state": {...}, "initial_state_std": {...}, "fixed": {...}, "warnings": [...],
-     "stiction": {...}, "log": {...}, "timings": {...}}
+     "stiction": {...}, "log": {...}, "timings": {...},
+     "intervals": {"method", "std_hessian", ["hac_bandwidth", "hac_bandwidth_s", "std_hac"],
+                   ["bootstrap": {n_boot, n_converged, seed, block_s, where, workers,
+                                  wall_s, replicates}, "std_bootstrap"]},
+     "diagnostics": {"outputs": {output: {rms, ratio, lag1, tau_int, n, n_eff}},
+                     "x0_step": {time_s, step, lm, significant, lm_by_time} or null},
+     "x0_segments": [{start_s, end_s, value, std, ci95}]}
+
+``parameters[...].std`` and ``ci95`` are those of ``intervals.method``.
 
 RMSE values are in the output's log units (X_f in percentage points, T_in
 and T_out in degC, F_in in kg/s).
@@ -68,7 +76,24 @@ def to_dict(result: FitResult, cfg: FitConfig) -> dict:
         "log": result.log,
         "timings": result.timings,
         "holdout_fraction": cfg.holdout,
+        "intervals": _clean(result.intervals),
+        "diagnostics": _clean(result.diagnostics),
+        "x0_segments": _clean(result.x0_segments),
     }
+
+
+def _clean(x):
+    """Nested dicts/lists with inf/NaN as null (and numpy scalars as floats)."""
+    if isinstance(x, dict):
+        return {k: _clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_clean(v) for v in x]
+    if isinstance(x, bool) or x is None or isinstance(x, (str, int)):
+        return x
+    try:
+        return _finite(float(x))
+    except (TypeError, ValueError):
+        return x
 
 
 def write_json(result: FitResult, cfg: FitConfig, path: str | Path) -> None:
@@ -85,12 +110,22 @@ def table(result: FitResult) -> str:
         std_s = f"{std:10.3g}" if std is not None else f"{'-':>10}"
         ci_s = f"[{ci[0]:.5g}, {ci[1]:.5g}]" if ci is not None else "-"
         lines.append(f"{name:<10} {value:12.6g} {std_s} {ci_s:>27}")
+    for seg in result.x0_segments:
+        ci = seg["ci95"]
+        lines.append(f"{'X0':<10} {seg['value']:12.6g} {seg['std']:10.3g} "
+                     f"{f'[{ci[0]:.5g}, {ci[1]:.5g}]':>27}  "
+                     f"{seg['start_s']:.0f}..{seg['end_s']:.0f} s")
+    lines.append(_method_line(result))
     lines.append("")
-    lines.append(f"{'output':<10} {'units':>6} {'RMSE fit':>10} {'RMSE holdout':>13}")
+    lines.append(f"{'output':<10} {'units':>6} {'RMSE fit':>10} {'RMSE holdout':>13} "
+                 f"{'resid/noise':>11} {'lag-1 acf':>9} {'n_eff':>7}")
+    diag = result.diagnostics.get("outputs", {})
     for o in OUTPUTS:
         h = result.holdout_rmse.get(o)
         h_s = f"{h:13.4g}" if h is not None else f"{'-':>13}"
-        lines.append(f"{o:<10} {LOG_COLUMNS[o]:>6} {result.rmse[o]:10.4g} {h_s}")
+        d = diag.get(o)
+        d_s = (f" {d['ratio']:11.2f} {d['lag1']:9.3f} {d['n_eff']:7.0f}" if d else "")
+        lines.append(f"{o:<10} {LOG_COLUMNS[o]:>6} {result.rmse[o]:10.4g} {h_s}{d_s}")
     lines.append("")
     lines.append(f"{result.n_fit} of {result.n_samples} samples fitted; Ipopt "
                  f"{result.iterations} iterations, {result.wall_time_s:.1f} s; "
@@ -98,6 +133,22 @@ def table(result: FitResult) -> str:
     for w in result.warnings:
         lines.append(f"warning: {w}")
     return "\n".join(lines)
+
+
+def _method_line(result: FitResult) -> str:
+    """Which intervals the table shows, and what they needed."""
+    iv = result.intervals
+    method = iv.get("method", "hessian")
+    if method == "hac":
+        return (f"intervals: hac (sandwich with the residuals' autocorrelation, Bartlett "
+                f"bandwidth {iv['hac_bandwidth']} samples = {iv['hac_bandwidth_s']:.0f} s, "
+                f"value +- {iv['hac_critical_value']:.2f} std)")
+    if method == "bootstrap":
+        b = iv["bootstrap"]
+        return (f"intervals: bootstrap ({b['n_converged']} of {b['n_boot']} moving-block refits "
+                f"converged, blocks {b['block_s']:.0f} s, seed {b['seed']}, {b['where']}, "
+                f"{b['wall_s']:.0f} s)")
+    return "intervals: hessian (reduced Hessian, assumes white noise)"
 
 
 def write_params_toml(result: FitResult, path: str | Path, source: str = "") -> None:
@@ -135,11 +186,23 @@ def plot(result: FitResult, path: str | Path, title: str = "") -> None:
         rm = f"RMSE fit {result.rmse[o]:.3g}"
         if o in result.holdout_rmse:
             rm += f", held out {result.holdout_rmse[o]:.3g}"
+        d = result.diagnostics.get("outputs", {}).get(o)
+        if d:
+            rm += (f"; residual/noise {d['ratio']:.1f}, lag-1 autocorr. {d['lag1']:.2f}, "
+                   f"n_eff {d['n_eff']:.0f} of {d['n']}")
+        for seg in result.x0_segments[1:]:
+            ax.axvline(seg["start_s"] / 60.0, color="C2", lw=0.8, ls=":")
+        st = result.diagnostics.get("x0_step")
+        if st and st.get("significant") and o == "X_f":
+            ax.axvline(st["time_s"] / 60.0, color="C3", lw=1.0, ls="--",
+                       label=f"unmodelled X0 step {st['step']:+.1f} (score test)")
+            ax.legend(fontsize=7, loc="lower right")
         ax.set_ylabel(f"{o} ({LOG_COLUMNS[o]})")
         ax.set_title(rm, fontsize=8, loc="right")
     axes[0].legend(fontsize=7, loc="upper left", ncol=3)
     axes[-1].set_xlabel("time (min)")
     est = ", ".join(f"{k} = {v:.4g}" for k, v in result.values.items())
+    est += f"  ({result.intervals.get('method', 'hessian')} intervals)"
     fig.suptitle(f"{title}\n{est}" if title else est, fontsize=9)
     fig.tight_layout()
     save_figure(fig, path, dpi=120)
