@@ -191,3 +191,26 @@ def test_fit_cli_breaks_and_method_in_report(tmp_path, step_log, capsys):
     rc = main(["fit", str(log), "--x0-breaks", "5000", "--out", str(out)])
     err = capsys.readouterr().err
     assert rc == 2 and "--x0-breaks 5000" in err and len(err.strip().splitlines()) == 1
+
+
+def test_cli_interval_choices_match_the_fit():
+    from mdfpyomo.estimation import cli, fit
+
+    assert cli.INTERVALS == fit.INTERVAL_METHODS
+    assert cli.DEFAULT_INTERVALS == FitConfig().intervals
+
+
+def test_x0_segment_options_are_checked():
+    from mdfpyomo.estimation.fit import x0_segment_bounds
+    from mdfpyomo.parameters import ParameterError
+
+    assert x0_segment_bounds(FitConfig(x0_segments=3), 900.0) == [(0.0, 300.0), (300.0, 600.0),
+                                                                   (600.0, 900.0)]
+    assert x0_segment_bounds(FitConfig(x0_breaks=(100.0,)), 900.0) == [(0.0, 100.0),
+                                                                        (100.0, 900.0)]
+    with pytest.raises(ParameterError, match="both set the X0 segments"):
+        FitConfig(x0_segments=2, x0_breaks=(100.0,))
+    with pytest.raises(ParameterError, match="increasing"):
+        FitConfig(x0_breaks=(300.0, 200.0))
+    with pytest.raises(ParameterError, match="not inside the fitted part"):
+        x0_segment_bounds(FitConfig(x0_breaks=(1000.0,)), 900.0)

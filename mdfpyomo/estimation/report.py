@@ -29,6 +29,7 @@ import math
 from pathlib import Path
 
 from mdfpyomo.atomic import save_figure, write_text
+from mdfpyomo.estimation.diagnostics import BREAK_LM, BREAK_MIN_STEP
 from mdfpyomo.estimation.fit import OUTPUTS, FitConfig, FitResult
 from mdfpyomo.logs import LOG_COLUMNS
 from mdfpyomo.parameters import parameter_units, write_parameters_toml
@@ -126,6 +127,12 @@ def table(result: FitResult) -> str:
         d = diag.get(o)
         d_s = (f" {d['ratio']:11.2f} {d['lag1']:9.3f} {d['n_eff']:7.0f}" if d else "")
         lines.append(f"{o:<10} {LOG_COLUMNS[o]:>6} {result.rmse[o]:10.4g} {h_s}{d_s}")
+    st = result.diagnostics.get("x0_step")
+    if st:
+        verdict = "significant" if st["significant"] else "not significant"
+        lines.append(f"X0 step test: largest at t = {st['time_s']:.0f} s, {st['step']:+.2f} "
+                     f"points, score {st['lm']:.1f} ({verdict}; limit {BREAK_LM:g} and "
+                     f"{BREAK_MIN_STEP:g} point)")
     lines.append("")
     lines.append(f"{result.n_fit} of {result.n_samples} samples fitted; Ipopt "
                  f"{result.iterations} iterations, {result.wall_time_s:.1f} s; "
