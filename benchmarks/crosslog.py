@@ -5,7 +5,9 @@ bootstrap), whose ``intervals.std_hessian`` holds the Hessian standard
 errors of the same fit, and prints a Markdown table per parameter, whether
 every pair of logs' intervals overlaps, and the inverse-variance pooled
 estimate with its standard error and Cochran's Q (the heterogeneity of the
-logs' estimates; Q ~ chi^2 with k - 1 degrees of freedom when they agree).
+logs' estimates; Q ~ chi^2 with k - 1 degrees of freedom when they agree),
+and the DerSimonian-Laird random-effects estimate, whose standard error
+includes the between-log spread.
 
 Run: ``.venv/bin/python benchmarks/crosslog.py FIT1.json FIT2.json ... [--params K_f K_T gamma1 tau]``
 """
@@ -51,10 +53,15 @@ def main(argv=None) -> int:
             pooled = float((w * v).sum() / w.sum())
             se = float(1 / np.sqrt(w.sum()))
             q = float((w * (v - pooled) ** 2).sum())
+            # DerSimonian-Laird: the between-log variance the logs' spread implies
+            tau2 = max(0.0, (q - (len(v) - 1)) / (w.sum() - (w ** 2).sum() / w.sum()))
+            w_re = 1 / (s ** 2 + tau2)
+            re = float((w_re * v).sum() / w_re.sum())
+            se_re = float(1 / np.sqrt(w_re.sum()))
             summary.append(f"{name} {label}: {len(pairs) - len(disjoint)}/{len(pairs)} pairs "
                            f"overlap{' (disjoint: ' + ', '.join(disjoint) + ')' if disjoint else ''}; "
                            f"pooled {pooled:.4g} +- {se:.2g} (SE), Cochran Q {q:.1f} "
-                           f"on {len(rows) - 1} dof")
+                           f"on {len(rows) - 1} dof; random-effects {re:.4g} +- {se_re:.2g}")
     print()
     for line in summary:
         print(line)

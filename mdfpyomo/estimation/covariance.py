@@ -30,6 +30,11 @@ its eigenvalues compare relative changes.  A non-positive eigenvalue, a
 condition number above :data:`COND_LIMIT`, or a relative standard error
 above :data:`REL_STD_LIMIT` is reported by name of the parameter(s)
 dominating the weakest direction.
+
+These intervals assume white residuals at the noise levels.  Under model
+error (autocorrelated residuals) :func:`with_matrix` replaces them by the
+HAC sandwich of :mod:`mdfpyomo.estimation.hac`, built from Z and H_r above,
+or by the bootstrap's covariance; the identifiability checks stay these.
 """
 
 from __future__ import annotations

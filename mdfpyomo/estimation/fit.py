@@ -43,7 +43,12 @@ horizon starts at the steady state of the first inputs, and the model is
 then simulated over the whole log at the initial guess (a square solve) so
 that Ipopt starts the least squares from a consistent trajectory.
 
-The uncertainty of theta is in :mod:`mdfpyomo.estimation.covariance`.
+The uncertainty of theta: the reduced Hessian
+(:mod:`mdfpyomo.estimation.covariance`, ``intervals="hessian"``), the HAC
+sandwich with the residuals' autocorrelation (:mod:`~mdfpyomo.estimation.hac`,
+``"hac"``, the default) or the moving-block bootstrap
+(:mod:`~mdfpyomo.estimation.bootstrap`, ``"bootstrap"``); the residual
+diagnostics and the X0-step test are in :mod:`~mdfpyomo.estimation.diagnostics`.
 """
 
 from __future__ import annotations
