@@ -5,7 +5,7 @@ The logs are made by the dryer block itself (PRBS flaps, parameters away
 from nominal: K_f = 50 kg/s, K_T = 1.0, gamma1 = 0.2, seeded measurement
 noise) through :func:`mdfpyomo.estimation.fit.predict_log`, and fitted
 with the defaults (K_f, K_T, gamma1 and a constant X0, initial state,
-reduced-Hessian covariance).  The issue's target: a 2 h log in under 60 s.
+HAC intervals, ``FitConfig``'s default).  The issue's target: a 2 h log in under 60 s.
 
 Run: ``.venv/bin/python benchmarks/fit.py [--durations 7200 14400] [--seed 5]``
 """

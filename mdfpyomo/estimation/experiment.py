@@ -58,7 +58,7 @@ class DryerExperiment(Experiment):
 
     def __init__(self, df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
                  info: LogInfo | None = None, fixed: dict | None = None):
-        if cfg.holdout or cfg.x0_segment is not None:
+        if cfg.holdout or cfg.x0_piecewise:
             raise ValueError("DryerExperiment takes the whole log and one constant X0")
         fixed = dict(fixed or {})
         # the same choices as fit_log: X0 estimated unless held, K_f and K_T
