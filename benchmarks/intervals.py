@@ -10,8 +10,13 @@ the two standard errors and whether the truth lies inside each 95 % interval;
 then the coverage over all (log, parameter) pairs and the HAC/Hessian
 standard-error ratios.
 
+With ``--follow-warnings`` a fit that warns of an unmodelled X0 step is
+repeated with ``--x0-breaks`` at the times it names, as the warning
+suggests, until it stops warning (at most 4 breaks); X0 is then piecewise
+and left out of the coverage.
+
 Run: ``nice .venv/bin/python benchmarks/intervals.py [--logs 8] [--duration 3600]
-[--disturbance-steps] [--csv out.csv]``
+[--disturbance-steps] [--follow-warnings] [--csv out.csv]``
 """
 
 from __future__ import annotations
@@ -38,6 +43,8 @@ def main(argv=None) -> int:
     ap.add_argument("--duration", type=float, default=3600.0)
     ap.add_argument("--first-seed", type=int, default=40)
     ap.add_argument("--disturbance-steps", action="store_true")
+    ap.add_argument("--follow-warnings", action="store_true",
+                    help="refit with --x0-breaks at each X0 step the fit warns about (at most 4)")
     ap.add_argument("--csv", default=None)
     args = ap.parse_args(argv)
     rng = np.random.default_rng(2026)
@@ -52,10 +59,18 @@ def main(argv=None) -> int:
         x0_true = float(np.mean(log["X0_true"])) if "X0_true" in log else params.operating.X0
         df = log.drop(columns=[c for c in ("X0_true", "X_true") if c in log])
         t0 = time.perf_counter()
-        r = fit_log(df, load_parameters(), FitConfig(params=PARAMS, intervals="hac"))
+        breaks = []
+        while True:
+            r = fit_log(df, load_parameters(),
+                        FitConfig(params=PARAMS, intervals="hac", x0_breaks=tuple(sorted(breaks))))
+            step = r.diagnostics.get("x0_step")
+            if not (args.follow_warnings and step and step["significant"] and len(breaks) < 4
+                    and step["time_s"] not in breaks):
+                break
+            breaks.append(step["time_s"])
         wall = time.perf_counter() - t0
         truth = {**true, "X0": x0_true}
-        for name in (*PARAMS, "X0"):
+        for name in (*PARAMS, "X0") if not breaks else PARAMS:
             v = r.values[name]
             s_h, s_a = r.intervals["std_hessian"][name], r.intervals["std_hac"][name]
             rows.append({"seed": seed, "param": name, "truth": truth[name], "value": v,
@@ -67,8 +82,9 @@ def main(argv=None) -> int:
             f"{row['param']} {row['truth']:.4g} -> {row['value']:.4g} "
             f"(hess {row['std_hessian']:.2g}{'' if row['in_hessian'] else ' OUT'}, "
             f"hac {row['std_hac']:.2g}{'' if row['in_hac'] else ' OUT'})"
-            for row in rows[-5:]) + f"; {wall:.0f} s, {len(r.warnings)} warnings "
-            f"{list(r.warnings)}", flush=True)
+            for row in rows[-(4 if breaks else 5):]) + f"; {wall:.0f} s, {len(r.warnings)} warnings "
+            f"{list(r.warnings)}" + (f"; X0 breaks {sorted(breaks)}" if breaks else ""),
+            flush=True)
     tab = pd.DataFrame(rows)
     if args.csv:
         tab.to_csv(args.csv, index=False)
