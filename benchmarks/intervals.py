@@ -72,11 +72,14 @@ def main(argv=None) -> int:
         truth = {**true, "X0": x0_true}
         for name in (*PARAMS, "X0") if not breaks else PARAMS:
             v = r.values[name]
+            assert r.intervals["method"] == "hac"
             s_h, s_a = r.intervals["std_hessian"][name], r.intervals["std_hac"][name]
+            lo, hi = r.ci95[name]     # the reported HAC interval (fixed-b critical value)
             rows.append({"seed": seed, "param": name, "truth": truth[name], "value": v,
                          "std_hessian": s_h, "std_hac": s_a,
+                         "critical_value": r.intervals["hac_critical_value"],
                          "in_hessian": abs(v - truth[name]) <= Z95 * s_h,
-                         "in_hac": abs(v - truth[name]) <= Z95 * s_a,
+                         "in_hac": lo <= truth[name] <= hi,
                          "wall_s": wall, "warnings": len(r.warnings)})
         print(f"seed {seed}: " + ", ".join(
             f"{row['param']} {row['truth']:.4g} -> {row['value']:.4g} "
