@@ -14,7 +14,7 @@ import os
 
 
 def run_tasks(fn, tasks: list, done, workers: int | None = None, scheduler: str | None = None,
-              started=None, single_thread_blas: bool = False) -> tuple[int, str]:
+              started=None, single_thread_blas: bool = False, shared=None) -> tuple[int, str]:
     """Call ``fn(task)`` for every task and ``done(result)`` as each one finishes.
 
     Parameters
@@ -28,6 +28,8 @@ def run_tasks(fn, tasks: list, done, workers: int | None = None, scheduler: str 
     started : called once with ``(n_workers, where)`` when the workers are up.
     single_thread_blas : give every worker one BLAS thread (the workers are
         the parallelism), for numpy-heavy tasks.
+    shared : data every task needs (a log, a model's settings): sent to each
+        worker once, and the call is then ``fn(shared, task)``.
 
     Returns
     -------
@@ -37,7 +39,7 @@ def run_tasks(fn, tasks: list, done, workers: int | None = None, scheduler: str 
         if started:
             started(0, "serial (this process)")
         for t in tasks:
-            done(fn(t))
+            done(fn(t) if shared is None else fn(shared, t))
         return 0, "serial (this process)"
     if single_thread_blas:
         for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
@@ -58,7 +60,11 @@ def run_tasks(fn, tasks: list, done, workers: int | None = None, scheduler: str 
         n_workers = len(client.scheduler_info()["workers"])
         if started:
             started(n_workers, where)
-        futures = [client.submit(fn, t, pure=False) for t in tasks]
+        if shared is None:
+            futures = [client.submit(fn, t, pure=False) for t in tasks]
+        else:
+            data = client.scatter(shared, broadcast=True)
+            futures = [client.submit(fn, data, t, pure=False) for t in tasks]
         for fut in as_completed(futures):
             done(fut.result())
     finally:

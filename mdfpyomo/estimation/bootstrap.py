@@ -33,7 +33,6 @@ for every replicate it runs: a refit only changes the weights ``m.w[k]``.
 from __future__ import annotations
 
 import math
-import os
 import time as _time
 import uuid
 from dataclasses import dataclass
@@ -42,6 +41,7 @@ import numpy as np
 import pyomo.environ as pyo
 
 from mdfpyomo.logs import SAMPLE_TIME
+from mdfpyomo.parallel import run_tasks
 
 #: The worker's built models, by payload token (one per bootstrap run).
 _MODELS: dict = {}
@@ -182,42 +182,18 @@ def run_bootstrap(df, params, cfg, n_fit: int, skip, estimate: dict, block_s: fl
     names = list(estimate)
     est = np.full((bcfg.n_boot, len(names)), math.nan)
     wall0 = _time.perf_counter()
-    n_workers = 0
-    if bcfg.workers != 0 or bcfg.scheduler:
-        from dask.distributed import Client, LocalCluster, as_completed
 
-        cluster = None
-        if bcfg.scheduler:
-            client = Client(bcfg.scheduler)
-            where = f"dask scheduler {bcfg.scheduler}"
-        else:
-            n = bcfg.workers or min(bcfg.n_boot, os.cpu_count() or 1)
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                   dashboard_address=None)
-            client = Client(cluster)
-            where = "dask LocalCluster"
-        try:
-            n_workers = len(client.scheduler_info()["workers"])
-            data = client.scatter(payload, broadcast=True)
-            futures = [client.submit(refit, data, i, pure=False) for i in range(bcfg.n_boot)]
-            for fut in as_completed(futures):
-                i, row = fut.result()
-                est[i] = row
-                if progress:
-                    progress(f"bootstrap refit {i} done")
-        finally:
-            client.close()
-            if cluster is not None:
-                cluster.close()
-    else:
-        where = "serial (this process)"
-        try:
-            for i in range(bcfg.n_boot):
-                est[i] = refit(payload, i)[1]
-                if progress:
-                    progress(f"bootstrap refit {i} done")
-        finally:
-            _MODELS.pop(payload["token"], None)
+    def finished(result) -> None:
+        i, row = result
+        est[i] = row
+        if progress:
+            progress(f"bootstrap refit {i} done")
+
+    try:
+        n_workers, where = run_tasks(refit, list(range(bcfg.n_boot)), finished, bcfg.workers,
+                                     bcfg.scheduler, shared=payload)
+    finally:
+        _MODELS.pop(payload["token"], None)
     return BootstrapResult(names=names, estimates=est, seed=int(bcfg.seed),
                            block_rows=block_rows, where=where, workers=n_workers,
                            wall_s=_time.perf_counter() - wall0)
