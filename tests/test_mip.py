@@ -119,10 +119,10 @@ def test_mip_closed_loop_with_mindtpy():
     _check_mip_loop(_mip_loop("mindtpy", 20.0, 4.0), 4)
 
 
-def test_time_limit_without_incumbent_falls_back_to_the_plan_then_holds():
+@pytest.fixture(scope="module")
+def minlp():
+    """A MINLP NMPC (SCIP's model) at the nominal rest, and a function solving one step."""
     pytest.importorskip("pyscipopt")
-    import dataclasses
-
     from mdfpyomo.control.mip_nmpc import MIPConfig, MIPNMPC
     from mdfpyomo.loop.model_plant import ModelPlant
     from mdfpyomo.parameters import load_parameters
@@ -134,14 +134,44 @@ def test_time_limit_without_incumbent_falls_back_to_the_plan_then_holds():
     plant = ModelPlant(P, {"a_c": OP.a_c, "a_f": OP.a_f, **dist, "X0": OP.X0})
     pos = {"a_c": OP.a_c, "a_f": OP.a_f}
     plant.step(pos, {**dist, "X0": OP.X0})
-    # 4 s: the pattern NLP's max_cpu_time, ample on a loaded machine
+    # 4 s: the candidate NLPs' max_cpu_time, ample on a loaded machine
     ctl = MIPNMPC(P, mip=MIPConfig(solver="scip", time_limit=4.0))
 
-    def step(u_prev):
+    def step(u_prev, X_fR=11.0):
         tv = plant.true_values()
         return ctl.solve({"T_t": tv["T_t"], "X_f": tv["X_f"]},
-                         plant.X_history(ctl.history_offsets()), pos, u_prev, dist, est, 11.0)
+                         plant.X_history(ctl.history_offsets()), pos, u_prev, dist, est, X_fR)
 
+    return ctl, step, pos
+
+
+def test_minlp_a_stuck_tail_is_the_steady_state(minlp):
+    ctl, step, pos = minlp
+    step(pos)  # this execution's numbers, loaded and held
+    H_c = ctl.cfg.H_c
+    # every move stuck: the dryer holds the measured positions over the whole
+    # horizon, so the steady-state target must be at them, although the
+    # regulariser (the nominal flaps are not its resting point) pulls it away
+    for (y_stuck, y_up, y_down) in ctl._binaries.values():
+        y_stuck.set_value(1)
+        y_up.set_value(0)
+        y_down.set_value(0)
+    stats = ctl.kept.solve()
+    assert stats.success
+    m = ctl.m
+    for i in ("a_c", "a_f"):
+        u_s = getattr(m.ss, i)[0].value
+        assert m.stick.u_a[i, H_c].value == pytest.approx(u_s, abs=1e-6)
+        assert u_s == pytest.approx(pos[i], abs=1e-4)  # Ipopt on M = 100 rows; f_s = 0.5
+
+
+def test_time_limit_without_incumbent_falls_back_to_the_plan_then_holds(minlp):
+    import dataclasses
+
+    ctl, step, pos = minlp
+    ctl._initialised = False
+    ctl._have_solution = False
+    keep = ctl.mip
     first = step(pos)
     assert first.success and first.fallback == "none" and first.plan.shape == (10, 2)
     # no pattern NLP and 1 ms for SCIP: no incumbent, a real time-limit hit
@@ -154,6 +184,7 @@ def test_time_limit_without_incumbent_falls_back_to_the_plan_then_holds():
     ctl._last_plan = None  # as before any solution: nothing to shift
     held = step(late.u)
     assert held.fallback == "hold" and held.u == pytest.approx(late.u)
+    ctl.mip = keep
 
 
 # --------------------------------------------------------- the tanh model (2)-(3)

@@ -38,6 +38,52 @@ def test_scip_keeps_the_constant_of_a_ranged_constraint():
         pytest.approx(60.0)
 
 
+def _hand_made(target_offset=0.3, H_c=2):
+    """A hand-made MIQP: the cost pulls each u_s ``target_offset`` % above its position."""
+    pos = {"a_c": 20.0, "a_f": 30.0}
+    n = 2 * H_c + 4
+    target = np.zeros(n)
+    Q = np.zeros((n, n))
+    for j, i in enumerate(("a_c", "a_f")):
+        a = 2 * (H_c + 1) + j  # u_s of flap j
+        Q[a, a] = 1.0
+        target[a] = pos[i] + target_offset
+    cfg = {"w_u": 0.5, "w_sp": 1.0, "w_soft": 1000.0, "T_in_min": 160.0, "T_in_max": 210.0,
+           "u_min": 5.0, "u_max": 100.0, "du_max": 5.0}
+    z0 = np.tile([pos["a_c"], pos["a_f"]], H_c + 2)
+    weak = np.full(n, 1e-3)  # outputs that hardly depend on the flaps (no constant rows)
+    return CondensedMIQP(H_c=H_c, z0=z0, Q=Q, g=-2.0 * Q @ target, const=float(target @ Q @ target),
+                         T_in0=np.array([180.0]), S_T=weak[None, :], X_fs0=11.0,
+                         S_Xfs=weak, T_ins0=180.0, S_Ts=weak, pos0=pos,
+                         u_prev=dict(pos), X_fR=11.0, cfg=cfg, f_s=0.5)
+
+
+def test_a_stuck_tail_puts_the_steady_state_at_the_held_position():
+    p = _hand_made(0.3)
+    q = build_miqp(p, form="objective")
+    H_c = p.H_c
+    # the last move (u_s) stuck: the dryer holds u_a(H_c - 1) from H_c on, so
+    # the steady state must be there, although the cost wants it 0.3 % higher
+    for i in ("a_c", "a_f"):
+        q.stick.stuck[i, H_c].binary_indicator_var.fix(1)
+    status, obj, bound, found = solve_miqp(q, "gurobi", 30.0, rel_gap=1e-9)
+    assert found
+    for i in ("a_c", "a_f"):
+        held = q.stick.u_a[i, H_c - 1].value
+        assert q.stick.u_a[i, H_c].value == pytest.approx(held, abs=1e-6)
+        assert q.u_s[i].value == pytest.approx(held, abs=1e-6)
+    assert obj == pytest.approx(2 * 0.3 ** 2, abs=1e-4)
+    # free binaries: slipping the tail past f_s + eps is cheaper (0.201^2 each, and
+    # w_sp times X_fs's weak 1e-3 per % on the tail and u_s of both flaps)
+    for i in ("a_c", "a_f"):
+        q.stick.stuck[i, H_c].binary_indicator_var.unfix()
+    status, obj, bound, found = solve_miqp(q, "gurobi", 30.0, rel_gap=1e-9)
+    assert found and obj == pytest.approx(2 * 0.201 ** 2 + 4 * 0.501e-3, abs=1e-5)
+    for i in ("a_c", "a_f"):
+        assert q.u_s[i].value == pytest.approx(q.stick.u_a[i, H_c].value, abs=1e-6)
+        assert q.u_s[i].value == pytest.approx(p.pos0[i] + 0.501, abs=1e-5)
+
+
 @pytest.fixture(scope="module")
 def rest():
     """A MIQP NMPC at the nominal steady state, and the numbers of one execution."""

@@ -20,7 +20,8 @@ to the problem.  One class per link:
 ``StickSlip``
     a_i(t) = u_a,i(min(k, H_c)) of model (1) as disjunctions
     (:mod:`mdfpyomo.stiction.mip`), the commands u(0..H_c-1) and u_s as
-    move H_c, u_a(-1) the measured position (the MINLP and MIQP).
+    move H_c, u_a(-1) the measured position, and the tail tied to the
+    steady state, u_a(H_c) = u_s (the MINLP and MIQP).
 ``Tanh``
     the same positions from the smoothed model (2)-(3)
     (:mod:`mdfpyomo.stiction.tanh_model`).
@@ -214,6 +215,23 @@ class StickSlip(_ModelledPositions):
     def config(self) -> StickSlipConfig:
         return StickSlipConfig(f_s=self.f_s, lo=self.lo, hi=self.hi,
                                transformation=self.transformation, eps=self.eps)
+
+    def applied(self, m, i, k):
+        """u_a(min(k, H_c)), with the tail tied to the steady state: u_a(H_c) = u_s.
+
+        Without the tie a stuck last move leaves the dryer at u_a(H_c - 1)
+        for the rest of the horizon while the steady-state target (x_s,
+        T_ins, the regulariser, du_final) sits at a command up to f_s away
+        (docs/mip.md, "The tail").  With it, the steady state is the one the
+        dryer holds: a stuck last move puts u_s at the held position.
+        """
+        first = not hasattr(m, "stick")
+        out = super().applied(m, i, k)
+        if first:
+            m.stick.tail_eqn = pyo.Constraint(
+                m.stick.flaps, rule=lambda b, j: b.u_a[j, self.H_c] == getattr(m.ss, j)[0],
+                doc="the tail position is the steady-state input, %")
+        return out
 
 
 class Tanh(_ModelledPositions):

@@ -80,7 +80,7 @@ from mdfpyomo.kept_nlp import KeptNLP, SolveStats
 from mdfpyomo.model.dryer import DryerConfig
 from mdfpyomo.parameters import Parameters
 from mdfpyomo.stiction.mip import (DISJUNCTS, TRANSFORMATIONS, binaries, inside_band,
-                                   play_stick_slip, stuck_first, transform)
+                                   play_plan, stuck_first, transform)
 
 log = logging.getLogger("mdfpyomo.control.mip")
 
@@ -313,10 +313,9 @@ class MIPNMPC(NMPC):
             # moves 0..H_c-1 are commands within the NMPC's flap limits
             cmds = [m.stick.u_a[i, k].value for k in range(H_c + 1)]
             cmds[:H_c] = [min(max(c, self.cfg.u_min), self.cfg.u_max) for c in cmds[:H_c]]
-            played = play_stick_slip(getattr(m.dryer, i)[m.time.first()].value, cmds, st)
-            for k, (cmd, (pos, state)) in enumerate(zip(cmds, played)):
-                if k < H_c:
-                    m.u[i, k].set_value(cmd)
+            played = play_plan(getattr(m.dryer, i)[m.time.first()].value, cmds, st)
+            for k, (cmd, pos, state) in enumerate(played):
+                (m.u[i, k] if k < H_c else getattr(m.ss, i)[0]).set_value(cmd)
                 m.stick.u_a[i, k].set_value(pos)
                 choice[i, k] = [int(name == state) for name in DISJUNCTS]
         return choice

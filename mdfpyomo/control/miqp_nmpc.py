@@ -85,7 +85,7 @@ from mdfpyomo.kept_nlp import SolveStats
 from mdfpyomo.model.dryer import DryerConfig
 from mdfpyomo.parameters import Parameters
 from mdfpyomo.stiction.mip import (DISJUNCTS, StickSlipConfig, build_stick_slip, inside_band,
-                                   play_stick_slip, stuck_first, transform)
+                                   play_plan, stuck_first, transform)
 
 log = logging.getLogger("mdfpyomo.control.miqp")
 
@@ -199,6 +199,10 @@ def build_miqp(p: CondensedMIQP, stick: StickSlipConfig | None = None,
         for k in range(H_c + 1):
             q.stick.u_a[i, k].set_value(p.z0[z_index(FLAPS.index(i), k)])
     transform(q, q.stick, stick)
+    # the tail is the steady state (docs/mip.md, "The tail"): a stuck last
+    # move puts u_s at the held position
+    q.tail_eqn = pyo.Constraint(q.flaps, rule=lambda q, i: q.stick.u_a[i, H_c] == q.u_s[i],
+                                doc="the tail position is the steady-state input, %")
     z = [q.stick.u_a[i, k] for k in range(H_c + 1) for i in FLAPS] + [q.u_s[i] for i in FLAPS]
 
     def lin(v0, grad):
@@ -308,15 +312,15 @@ def solve_miqp(q, solver: str, time_limit: float, options: dict | None = None,
 
 def set_start(q, commands: np.ndarray, u_s: np.ndarray, stick: StickSlipConfig) -> None:
     """Put a feasible start into MIQP ``q``: ``commands`` (H_c, 2) and ``u_s`` played
-    through model (1) from the measured positions give u_a and the binaries.
+    through model (1) from the measured positions give u_a and the binaries
+    (:func:`~mdfpyomo.stiction.mip.play_plan`: a stuck tail puts u_s at the held position).
 
     The other continuous variables are left without a value (SCIP completes them).
     """
     H_c = len(commands)
     for j, i in enumerate(FLAPS):
         cmds = [float(c) for c in commands[:, j]] + [float(u_s[j])]
-        for k, (cmd, (pos, state)) in enumerate(zip(cmds, play_stick_slip(q.pos0[i].value,
-                                                                          cmds, stick))):
+        for k, (cmd, pos, state) in enumerate(play_plan(q.pos0[i].value, cmds, stick)):
             (q.u[i, k] if k < H_c else q.u_s[i]).set_value(cmd, skip_validation=True)
             q.stick.u_a[i, k].set_value(pos)
             for name in DISJUNCTS:

@@ -211,6 +211,24 @@ def play_stick_slip(start: float, commands, cfg: StickSlipConfig) -> list[tuple[
     return law.play_stick_slip(start, commands, cfg.f_s, cfg.lo, cfg.hi)
 
 
+def play_plan(start: float, commands, cfg: StickSlipConfig) -> list[tuple[float, float, str]]:
+    """A plan u(0..H_c-1), u_s played through model (1) with the tail tied to u_s.
+
+    ``commands`` holds the moves and, last, u_s.  Returns per move the
+    command, the position and the disjunct, as :func:`play_stick_slip`, but
+    if the last move (u_s) sticks, its command becomes the held position:
+    the problems tie the tail position to the steady-state input,
+    u_a(H_c) = u_s (docs/mip.md, "The tail"), so that is the plan's u_s.
+    The moves' commands are clipped to [lo, hi].
+    """
+    cmds = [min(max(float(c), cfg.lo), cfg.hi) for c in commands]
+    played = play_stick_slip(start, cmds, cfg)
+    out = [(c, pos, state) for c, (pos, state) in zip(cmds, played)]
+    if out and out[-1][2] == "stuck":
+        out[-1] = (out[-1][1], out[-1][1], "stuck")
+    return out
+
+
 def stuck_first(b) -> dict:
     """Per flap, whether the solution loaded into block ``b`` holds move 0 stuck."""
     return {i: (b.stuck[i, 0].binary_indicator_var.value or 0.0) > 0.5 for i in b.flaps}
