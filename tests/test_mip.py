@@ -1,5 +1,6 @@
 """The mixed-integer stick-slip model (1) and the MIP NMPC (real HiGHS, SCIP, cyipopt solves)."""
 
+import numpy as np
 import pytest
 import pyomo.environ as pyo
 
@@ -102,7 +103,18 @@ def _check_mip_loop(r, steps):
     for i in ("a_c", "a_f"):
         assert ts.loc[ok, f"{i}_pos"].to_numpy() == pytest.approx(
             ts.loc[ok, f"mip_pred_{i}"].to_numpy(), abs=1e-4)
+    # the applied objective never exceeds that of (17)'s plan played through model (1),
+    # and it is the best candidate's unless the solver found a lower one
+    obj, smooth = ts["mip_objective"].to_numpy(), ts["mip_smooth_objective"].to_numpy()
+    assert np.isfinite(obj).all() and np.isfinite(smooth).all()
+    assert (obj <= smooth + 1e-6 + 1e-6 * np.abs(smooth)).all()
+    cands = ts[[f"mip_{n}_objective" for n in ("smooth", "stuck", "shifted", "relaxation")]]
+    by_candidate = (ts["mip_source"] == "candidate").to_numpy()
+    assert obj[by_candidate] == pytest.approx(np.nanmin(cands.to_numpy(), axis=1)[by_candidate])
+    assert set(ts["mip_candidate"]) <= {"smooth", "stuck", "shifted", "relaxation"}
     mip = r.metrics["mip"]
+    assert mip["steps_worse_than_smooth"] == 0 and mip["steps_with_smooth_objective"] == steps
+    assert sum(mip["candidates"].values()) == steps
     assert mip["steps"] == steps and sum(mip["fallbacks"].values()) == steps
     assert sum(mip["statuses"].values()) == steps
     assert mip["time_limit_hits"] == int(ts["mip_time_limit_hit"].sum())
@@ -244,3 +256,82 @@ def test_playing_model_1_gives_the_plants_positions_and_the_disjuncts():
     assert states[-1] == "up" and states[-2] == "down"
     prev = [30.0] + [p for p, _ in played[:-1]]
     assert all((s == "stuck") == (p == q) for (p, s), q in zip(played, prev))
+
+
+# ------------------------------------------------------ the candidate incumbents
+def _toy_solver(r, w_u=0.01, start=30.0):
+    """The fixed-pattern NLP of a toy problem: one flap, 3 moves and u_s, cost sum (u_a - r)^2."""
+    from mdfpyomo.stiction.mip import DISJUNCTS
+
+    cfg = StickSlipConfig(f_s=0.5)
+    m = pyo.ConcreteModel()
+    m.K = pyo.RangeSet(0, 3)
+    m.u = pyo.Var(m.K, bounds=(5.0, 100.0), initialize=start)  # u(3) is u_s
+    m.b = pyo.Block()
+    build_stick_slip(m.b, ["a"], 4, lambda i, k: m.u[k], lambda i: start, cfg)
+    transform(m, m.b, cfg)
+    m.tail_eqn = pyo.Constraint(expr=m.b.u_a["a", 3] == m.u[3])
+    m.obj = pyo.Objective(expr=sum((m.b.u_a["a", k] - r[k]) ** 2 for k in m.K)
+                          + w_u * sum((m.u[k] - (start if k == 0 else m.u[k - 1])) ** 2
+                                      for k in range(3)))
+    calls = []
+
+    def solve(pattern):
+        calls.append(pattern.states)
+        for k in m.K:
+            m.u[k].set_value(pattern.commands[k, 0])
+            m.b.u_a["a", k].set_value(pattern.positions[k, 0])
+            for d in DISJUNCTS:
+                getattr(m.b, d)["a", k].binary_indicator_var.fix(int(pattern.states[k][0] == d))
+        res = pyo.SolverFactory("cyipopt").solve(m, options={"print_level": 0, "tol": 1e-10})
+        if not pyo.check_optimal_termination(res):
+            return float("nan"), None
+        return pyo.value(m.obj), [m.u[k].value for k in m.K]
+
+    return solve, cfg, calls
+
+
+#: Each candidate's commands (u(0..2), u_s) from 30 %, with distinct patterns.
+TOY_PLANS = {"smooth": [32.0, 32.0, 32.0, 32.0],       # up, stuck, stuck, stuck
+             "stuck": [30.0, 30.0, 30.0, 30.0],        # stuck throughout
+             "shifted": [30.0, 32.0, 32.0, 32.0],      # stuck, up, stuck, stuck
+             "relaxation": [32.0, 30.0, 32.0, 32.0]}   # up, down, up, stuck
+
+
+@pytest.mark.parametrize("winner,r", [
+    ("stuck", [30.2, 30.2, 30.2, 30.2]),        # every slip costs more than 0.2 % off
+    ("smooth", [33.0, 33.0, 33.0, 33.0]),       # one move up at once
+    ("shifted", [30.0, 33.0, 33.0, 33.0]),      # one move up, a sample later
+    ("relaxation", [33.0, 30.0, 33.0, 33.0]),   # up, back down, up again
+])
+def test_each_candidate_wins_where_its_pattern_is_best(winner, r):
+    import numpy as np
+
+    from mdfpyomo.control.mip_candidates import choose
+
+    solve, cfg, calls = _toy_solver(r)
+    plans = {n: np.array(c)[:, None] for n, c in TOY_PLANS.items()}
+    out = choose(plans, np.array([30.0]), cfg, solve)
+    assert out.best == winner and len(calls) == 4
+    assert out.objective == pytest.approx(min(out.objectives.values()))
+    # the winner tracks r, paying little more than w_u du^2 of its moves (3 x 3 % at most)
+    assert out.objective < 0.3
+    assert all(out.objectives[n] > out.objective + 1e-3 for n in TOY_PLANS if n != winner)
+
+
+def test_candidates_of_one_pattern_are_solved_once_and_a_stuck_tail_holds():
+    import numpy as np
+
+    from mdfpyomo.control.mip_candidates import choose, play
+
+    solve, cfg, calls = _toy_solver([30.2] * 4)
+    # the smooth plan's moves all inside the band: played, it is the stuck pattern,
+    # and its u_s (0.4 above) becomes the held position (the tail is the steady state)
+    smooth = np.array([30.1, 30.2, 30.3, 30.4])[:, None]
+    p = play(smooth, [30.0], cfg)
+    assert p.states == (("stuck",),) * 4 and p.commands[-1, 0] == 30.0
+    out = choose({"smooth": smooth, "stuck": np.full((4, 1), 30.0)}, np.array([30.0]), cfg,
+                 solve)
+    assert len(calls) == 1 and out.best == "smooth"
+    assert out.objectives["stuck"] == out.objectives["smooth"]
+    assert np.isnan(out.objectives["shifted"]) and np.isnan(out.objectives["relaxation"])

@@ -20,12 +20,13 @@ Solvers (``MIPConfig.solver``):
     SCIP through Pyomo's ``scip_direct`` (pyomo.contrib.solver) on the
     full MINLP: spatial branch and bound over the nonconvex collocated
     dryer and the binaries.  Log off (``display/verblevel 0``: a full
-    output pipe can deadlock the process, docs/mip.md).  The pattern NLP's
-    point (below) is given as a start.  SCIP has no arctangent (the
+    output pipe can deadlock the process, docs/mip.md).  The best
+    candidate (below) is given as a start.  SCIP has no arctangent (the
     wet-bulb temperature uses four per time point): in this mode each
     atan(x) is replaced by a variable w in (-pi/2, pi/2) with
     sin(w) = x cos(w), the same set since cos(w) > 0 there
-    (:func:`atan_as_variables`); the pattern NLP sees the same model.
+    (:func:`mdfpyomo.control.scip.atan_as_variables`); the candidates' NLPs see
+    the same model.
 ``mindtpy``
     Outer approximation (MindtPy, ``strategy OA``): a MILP master problem
     of linearisations solved by HiGHS (``appsi_highs``), NLP subproblems
@@ -34,29 +35,23 @@ Solvers (``MIPConfig.solver``):
     off feasible points, so its "optimum" is a local one and its bound is
     no bound (``heuristic_nonconvex`` on); docs/mip.md.
 ``pattern``
-    No MIP solver: the pattern NLP below alone (a heuristic, no bound).
+    No MIP solver: the candidates below alone (a heuristic, no bound).
 
-An incumbent every step (the "pattern NLP"), before the MIP solver runs,
-both on :class:`~mdfpyomo.kept_nlp.KeptNLP` s solved by cyipopt
-(the binaries relaxed to [0, 1], PyNumero takes no discrete variables):
+An incumbent every step, before the MIP solver runs: the candidates of
+:mod:`mdfpyomo.control.mip_candidates` (the smooth (17) plan, every flap
+stuck, the previous plan shifted, the relaxation's positions), each played
+through model (1) and solved as the NLP with its binaries held, on
+:class:`~mdfpyomo.kept_nlp.KeptNLP` s solved by cyipopt (the binaries
+relaxed to [0, 1] and held by equal bounds: PyNumero takes no discrete
+variables).  The lowest objective is handed to SCIP as a start (every
+variable) or to MindtPy as its first binaries, and kept unless the solver
+returns a lower objective.  So the applied objective never exceeds that of
+(17)'s own plan played through model (1).
 
-1. the continuous relaxation (binaries free in [0, 1]).  Its big-M
-   relaxation barely ties u_a to u, so its positions u_a(0..H_c) are the
-   ones the dryer "wants"; they are played as commands through model (1)
-   (:func:`mdfpyomo.stiction.law.play_stick_slip`) from the
-   measured position, which says for each move whether it sticks, slips
-   up or down: a choice of the binaries, with u = those commands as start;
-2. the NLP with the binaries fixed to that choice (held by equal bounds).
-
-If the relaxation fails, the previous step's choice shifted by one move is
-used (all stuck at the first step).  The optimum of 2 is feasible for the
-MINLP.  It is handed to SCIP as a start
-(every variable) and kept if the solver returns nothing better.
-
-Real time: each step gets ``time_limit`` s: the pattern NLP's Ipopt has it
+Real time: each step gets ``time_limit`` s: each candidate NLP's Ipopt has it
 as ``max_cpu_time`` and the MIP solver has what is left (at least
 ``min_solver_s``).  At the limit the best incumbent (the solver's or the
-pattern NLP's, the lower objective) is used; without one the step falls
+best candidate's, the lower objective) is used; without one the step falls
 back to the shifted previous plan, or holds the last command.  Every step
 records its status, gap, time, source and fallback (:class:`MIPResult`).
 """
@@ -70,17 +65,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pyomo.environ as pyo
-from pyomo.core.expr.numeric_expr import UnaryFunctionExpression
-from pyomo.core.expr.visitor import ExpressionReplacementVisitor
 
 from mdfpyomo.control.links import FlapLink, StickSlip
+from mdfpyomo.control.mip_candidates import CANDIDATES, Outcome, choose
 from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, NMPCResult, no_target
-from mdfpyomo.control.scip import Scip
+from mdfpyomo.control.scip import Scip, atan_as_variables
 from mdfpyomo.kept_nlp import KeptNLP, SolveStats
 from mdfpyomo.model.dryer import DryerConfig
 from mdfpyomo.parameters import Parameters
-from mdfpyomo.stiction.mip import (DISJUNCTS, TRANSFORMATIONS, binaries, inside_band,
-                                   play_plan, stuck_first, transform)
+from mdfpyomo.stiction.mip import TRANSFORMATIONS, binaries, inside_band, stuck_first, transform
 
 log = logging.getLogger("mdfpyomo.control.mip")
 
@@ -100,13 +93,13 @@ class MIPConfig:
 
     Attributes
     ----------
-    solver : ``scip``, ``mindtpy`` or ``pattern`` (the pattern NLP alone)
+    solver : ``scip``, ``mindtpy`` or ``pattern`` (the candidates alone)
         for the MINLP; ``gurobi`` or ``scip`` for the MIQP.
     formulation : ``minlp`` (problem (17) with the collocated dryer) or
         ``miqp`` (the dryer linearised about the previous plan and condensed
         to the flap positions, :mod:`mdfpyomo.control.miqp_nmpc`).
     time_limit : limit of one step, s (the paper's 4 s budget).
-    min_solver_s : the least time the MIP solver gets after the pattern NLP, s.
+    min_solver_s : the least time the MIP solver gets after the candidates, s.
     reserve_s : (miqp) time kept back from the solver for loading its answer
         and the next MHE, s.
     record : (miqp) a folder to write every step's problem to, as
@@ -115,7 +108,7 @@ class MIPConfig:
         ``epigraph`` or ``auto`` (objective for Gurobi, epigraph for SCIP:
         the same problem, each solver's faster form, docs/mip.md).
     rel_gap : (miqp) relative optimality gap at which the solver stops.
-    pattern_nlp : run the pattern NLP (the incumbent) before the solver.
+    pattern_nlp : (minlp) solve the candidates (the incumbent) before the solver.
     transformation : how model (1)'s disjunctions become a MI(N)LP,
         ``bigm`` or ``hull`` (its band f_s is the controller's parameter).
     scip : extra SCIP parameters.
@@ -163,9 +156,12 @@ class MIPResult(NMPCResult):
     status: str = ""        # the solver's termination condition
     gap: float = math.nan   # relative gap |incumbent - bound| / |incumbent|
     fallback: str = "none"  # none, shifted-plan or hold
-    source: str = ""        # whose solution was applied: solver, pattern-nlp or fallback
+    source: str = ""        # whose solution was applied: solver, candidate or fallback
     solver_s: float = math.nan   # wall time of the MIP solver call, s
-    pattern_s: float = math.nan  # wall time of the pattern NLP, s
+    pattern_s: float = math.nan  # wall time of the candidates (with the smooth NMPC), s
+    candidate: str = ""     # the best candidate (mip_candidates.CANDIDATES), "" for none
+    objective: float = math.nan  # objective of the applied plan
+    candidate_objectives: dict = field(default_factory=dict)  # name -> objective
     linearise_s: float = math.nan  # wall time of the MIQP's linearisation, s
     predicted: dict = field(default_factory=dict)  # u_a(0) of the applied plan, %
 
@@ -175,6 +171,9 @@ class MIPResult(NMPCResult):
         return {"mip_status": self.status, "mip_gap": self.gap, "mip_fallback": self.fallback,
                 "mip_source": self.source, "mip_solver_s": self.solver_s,
                 "mip_pattern_s": self.pattern_s, "mip_linearise_s": self.linearise_s,
+                "mip_candidate": self.candidate, "mip_objective": self.objective,
+                **{f"mip_{n}_objective": self.candidate_objectives.get(n, math.nan)
+                   for n in CANDIDATES},
                 **{f"mip_pred_{i}": self.predicted.get(i, math.nan) for i in FLAPS},
                 "mip_time_limit_hit": self.status == "maxTimeLimit"}
 
@@ -187,7 +186,9 @@ class MIPNMPC(NMPC):
     params, cfg, dryer_cfg : as :class:`NMPC`.
     mip : solver and model (1) options.
 
-    ``kept`` is the pattern NLP (binaries held), ``relaxed`` the relaxation.
+    ``kept`` is the fixed-pattern NLP (binaries held), ``relaxed`` the
+    relaxation, ``smooth`` the NMPC of problem (17) with the direct link (the
+    ``smooth`` candidate, :mod:`mdfpyomo.control.mip_candidates`).
     """
 
     def __init__(self, params: Parameters, cfg: NMPCConfig = NMPCConfig(),
@@ -197,10 +198,12 @@ class MIPNMPC(NMPC):
         super().__init__(params, cfg, dryer_cfg,
                          link or StickSlip(transformation=mip.transformation))
         self.stick = self.link.config()
+        self.smooth = NMPC(params, cfg, dryer_cfg)
         self._have_solution = False
+        self._applied = None  # (H_c + 1, 2): the last applied commands and u_s, %
 
     def _compile(self) -> None:
-        """Transform model (1), then keep two NLPs: the pattern NLP and the relaxation."""
+        """Transform model (1), then keep two NLPs: the fixed-pattern NLP and the relaxation."""
         transform(self.m, self.m.stick, self.link.config())
         if self.mip.solver == "scip":
             atan_as_variables(self.m)
@@ -219,6 +222,11 @@ class MIPNMPC(NMPC):
         self._index_maps()
         self._param_idx = self.kept.primal_indices(self._parameters)
         self._held = self.kept.primal_indices(self._parameters + ys)
+        m, K = self.m, self.cfg.H_c + 1
+        self._ix_ua = np.array([self.kept.primal_indices([m.stick.u_a[i, k] for i in FLAPS])
+                                for k in range(K)])
+        self._ix_y = np.array([[self.kept.primal_indices(list(self._binaries[i, k]))
+                                for i in FLAPS] for k in range(K)])
 
     # ------------------------------------------------------------------ solve
     def solve(self, state: dict, X_history: np.ndarray, positions: dict, u_prev: dict,
@@ -235,29 +243,41 @@ class MIPNMPC(NMPC):
         self._load_numbers(x, state, X_history, positions, u_prev, disturbances, estimates, X_fR)
         for v, val in zip(self._parameters, x[self._param_idx]):
             v.fix(float(val))
-        pattern = self._pattern_nlp() if self.mip.pattern_nlp else None
+        outcome = None
+        if self.mip.pattern_nlp:
+            smooth = self.smooth.solve(state, X_history, positions, u_prev, disturbances,
+                                       estimates, X_fR)
+            outcome = self._candidates(positions, smooth)
+            if not outcome.best:
+                outcome = Outcome("", math.nan, outcome.objectives)  # nothing to start from
         pattern_s = time.perf_counter() - t_start
+        have = outcome is not None and bool(outcome.best)
+        if have:
+            self._load_primals(outcome.solution)
         left = max(self.mip.min_solver_s, self.mip.time_limit - pattern_s)
         t_solver = time.perf_counter()
-        status, incumbent, bound, found = self._solve_mip(left, start=pattern is not None)
+        status, incumbent, bound, found = self._solve_mip(left, start=have)
         solver_s = time.perf_counter() - t_solver
         source = "solver" if found else ""
-        if pattern is not None and (not found or pattern[0] < incumbent - 1e-9):
-            for v, val in zip(self.kept.variables, pattern[1]):
-                v.set_value(float(val), skip_validation=True)
-            incumbent, found, source = pattern[0], True, "pattern-nlp"
+        if have and (not found or outcome.objective < incumbent - 1e-9):
+            self._load_primals(outcome.solution)
+            incumbent, found, source = outcome.objective, True, "candidate"
         wall = time.perf_counter() - t_start
         gap = relative_gap(incumbent, bound) if found else math.nan
         stats = SolveStats(success=found, status=0 if found else -1, message=status,
                            iterations=0, wall_s=wall, ipopt_s=solver_s,
                            objective=incumbent if found else math.nan)
-        extra = {"status": status, "gap": gap, "solver_s": solver_s, "pattern_s": pattern_s}
+        extra = {"status": status, "gap": gap, "solver_s": solver_s, "pattern_s": pattern_s,
+                 "candidate": outcome.best if outcome is not None else "",
+                 "objective": incumbent if found else math.nan,
+                 "candidate_objectives": outcome.objectives if outcome is not None else {}}
         if found:
             target = self._solution_target()
             self._have_solution = True
             first = inside_band({i: target["plan"][0, j] for j, i in enumerate(FLAPS)},
                                 positions, stuck_first(m.stick), self.stick)
             target["plan"][0] = [first[i] for i in FLAPS]  # also the plan kept for a fallback
+            self._applied = np.vstack([target["plan"], [[target["u_s"][i] for i in FLAPS]]])
             return MIPResult(u={i: float(target["plan"][0, j]) for j, i in enumerate(FLAPS)},
                              stats=stats, success=True, fallback="none", source=source, **extra,
                              predicted={i: float(m.stick.u_a[i, 0].value) for i in FLAPS},
@@ -266,6 +286,10 @@ class MIPNMPC(NMPC):
         return MIPResult(u={i: float(move[j]) for j, i in enumerate(FLAPS)},
                          plan=self._last_plan, stats=stats, success=False,
                          fallback=fallback, source="fallback", **extra, **no_target())
+
+    def _load_primals(self, x: np.ndarray) -> None:
+        for v, val in zip(self.kept.variables, x):
+            v.set_value(float(val), skip_validation=True)
 
     def _start_positions(self, positions: dict) -> None:
         """A consistent start for the binaries: every flap at rest (stuck) at its position."""
@@ -276,57 +300,49 @@ class MIPNMPC(NMPC):
             y_up.set_value(0)
             y_down.set_value(0)
 
-    def _pattern_nlp(self):
-        """Solve with the binaries fixed to the shifted previous choice; (objective, x) or None."""
-        m, H_c = self.m, self.cfg.H_c
+    def _candidates(self, positions: dict, smooth: NMPCResult) -> Outcome:
+        """The candidate plans of this execution, each solved as the fixed-pattern NLP."""
+        m, cfg, H_c = self.m, self.cfg, self.cfg.H_c
         x_now = self.kept.read_primals()
-        x = x_now[self._shift] if self._have_solution else x_now.copy()
-        x[self._held] = x_now[self._held]
-        for v, val in zip(self.kept.variables, x):
-            v.set_value(float(val), skip_validation=True)
+        # the previous optimum one sample on, with this execution's numbers
+        base = x_now[self._shift] if self._have_solution else x_now.copy()
+        base[self._held] = x_now[self._held]
+        pos = np.array([positions[i] for i in FLAPS])
+        plans = {"stuck": np.tile(pos, (H_c + 1, 1))}
+        if smooth.success:
+            plans["smooth"] = np.vstack([smooth.plan, [[smooth.u_s[i] for i in FLAPS]]])
+        if self._applied is not None:
+            plans["shifted"] = np.vstack([self._applied[1:], self._applied[-1:]])
+        self._load_primals(base)
         relaxed = self.relaxed.solve()
         if relaxed.success:
-            choice = self._sticky_choice()
+            ua = np.array([[m.stick.u_a[i, k].value for i in FLAPS] for k in range(H_c + 1)])
+            ua[:H_c] = np.clip(ua[:H_c], cfg.u_min, cfg.u_max)  # commands within the limits
+            plans["relaxation"] = ua
         else:
-            log.info("relaxation failed (%s); shifting the previous choice", relaxed.message)
-            for v, val in zip(self.kept.variables, x):
-                v.set_value(float(val), skip_validation=True)
-            choice = {}
-            for (i, k) in self._binaries:
-                src = self._binaries[i, min(k + 1, H_c)] if self._have_solution else None
-                choice[i, k] = ([round(y.value or 0.0) for y in src] if src is not None
-                                else [1, 0, 0])
-        for key, vals in choice.items():
-            for y, val in zip(self._binaries[key], vals):
-                y.set_value(val)
-        stats = self.kept.solve()
-        if not stats.success:
-            log.info("pattern NLP failed (%s)", stats.message)
-            return None
-        return stats.objective, self.kept.read_primals()
+            log.info("relaxation failed (%s)", relaxed.message)
 
-    def _sticky_choice(self) -> dict:
-        """Binaries of model (1) played forward on the relaxation's positions u_a(0..H_c)."""
-        m, H_c, st = self.m, self.cfg.H_c, self.stick
-        choice = {}
-        for i in FLAPS:
-            # moves 0..H_c-1 are commands within the NMPC's flap limits
-            cmds = [m.stick.u_a[i, k].value for k in range(H_c + 1)]
-            cmds[:H_c] = [min(max(c, self.cfg.u_min), self.cfg.u_max) for c in cmds[:H_c]]
-            played = play_plan(getattr(m.dryer, i)[m.time.first()].value, cmds, st)
-            for k, (cmd, pos, state) in enumerate(played):
-                (m.u[i, k] if k < H_c else getattr(m.ss, i)[0]).set_value(cmd)
-                m.stick.u_a[i, k].set_value(pos)
-                choice[i, k] = [int(name == state) for name in DISJUNCTS]
-        return choice
+        def solve(pattern):
+            x = base.copy()
+            x[self._idx["u"]] = np.clip(pattern.commands[:H_c], cfg.u_min, cfg.u_max)
+            x[self._idx["u_s"]] = np.clip(pattern.commands[H_c], cfg.u_min, cfg.u_max)
+            x[self._ix_ua] = pattern.positions
+            x[self._ix_y] = pattern.indicators()
+            stats = self.kept.solve(x)
+            if not stats.success:
+                log.info("fixed-pattern NLP failed (%s)", stats.message)
+                return math.nan, None
+            return stats.objective, self.kept.read_primals()
+
+        return choose(plans, pos, self.stick, solve)
 
     def _solve_mip(self, time_limit: float, start: bool):
         """Run the chosen solver; returns (status, incumbent, bound, found)."""
         if self.mip.solver == "scip":
             return self._solve_scip(time_limit, start)
         if self.mip.solver == "mindtpy":
-            return self._solve_mindtpy(time_limit)
-        return "pattern", math.nan, -math.inf, False
+            return self._solve_mindtpy(time_limit, start)
+        return "candidates", math.nan, -math.inf, False
 
     def _solve_scip(self, time_limit: float, start: bool):
         from pyomo.contrib.solver.common.results import SolutionStatus
@@ -343,9 +359,11 @@ class MIPNMPC(NMPC):
         bound = res.objective_bound if res.objective_bound is not None else -math.inf
         return res.termination_condition.name, incumbent, bound, found
 
-    def _solve_mindtpy(self, time_limit: float):
+    def _solve_mindtpy(self, time_limit: float, start: bool):
         opts = {"strategy": "OA", "mip_solver": "appsi_highs", "nlp_solver": "cyipopt",
                 "time_limit": time_limit, "heuristic_nonconvex": True,
+                # the best candidate's binaries are MindtPy's first fixed NLP
+                **({"init_strategy": "initial_binary"} if start else {}),
                 "nlp_solver_args": {"options": {"print_level": 0, "sb": "yes",
                                                 "max_cpu_time": time_limit}},
                 **self.mip.mindtpy}
@@ -386,51 +404,27 @@ def mip_summary(ts, mip: MIPConfig) -> dict:
         "time_limit_hits": int(ts["mip_time_limit_hit"].astype(bool).sum()),
         "statuses": {str(k): int(v) for k, v in ts["mip_status"].value_counts().items()},
         "fallbacks": {f: int((ts["mip_fallback"] == f).sum()) for f in FALLBACKS},
+        "candidates": {n: int((ts["mip_candidate"] == n).sum()) for n in CANDIDATES}
+        if "mip_candidate" in ts else {},
+        **smooth_check(ts),
         "gap_mean": float(finite.mean()) if finite.size else None,
         "gap_max": float(finite.max()) if finite.size else None,
         "steps_with_gap": int(finite.size),
     }
 
 
-class _AtanReplacer(ExpressionReplacementVisitor):
-    """Replaces every atan(x) node by the Var that ``new(x)`` returns."""
+def smooth_check(ts, rtol: float = 1e-6, atol: float = 1e-6) -> dict:
+    """Steps whose applied objective exceeds the smooth candidate's (beyond the tolerance).
 
-    def __init__(self, new):
-        super().__init__(descend_into_named_expressions=False, remove_named_expressions=False)
-        self._new = new
-
-    def exitNode(self, node, data):
-        node = super().exitNode(node, data)
-        if isinstance(node, UnaryFunctionExpression) and node.getname() == "atan":
-            return self._new(node.args[0])
-        return node
-
-
-def atan_as_variables(model) -> int:
-    """Replace each atan(x) of ``model``'s active components by w, sin(w) = x cos(w).
-
-    w is bounded to (-pi/2, pi/2) (less 1e-6) and starts at atan(x) of the
-    current values.  Returns the number of atan terms replaced.
+    Counts over the steps with both ``mip_objective`` and
+    ``mip_smooth_objective``; a solver tolerance of ``rtol`` relative plus
+    ``atol`` absolute.
     """
-    model.atan_w = pyo.VarList(bounds=(-0.5 * math.pi + 1e-6, 0.5 * math.pi - 1e-6),
-                               doc="w = atan(x), rad")
-    model.atan_eqn = pyo.ConstraintList(doc="sin(w) = x cos(w), i.e. tan(w) = x")
-
-    def new(x):
-        w = model.atan_w.add()
-        try:
-            w.set_value(math.atan(pyo.value(x)))
-        except (ValueError, TypeError, ZeroDivisionError):
-            w.set_value(0.0)
-        model.atan_eqn.add(pyo.sin(w) == x * pyo.cos(w))
-        return w
-
-    walker = _AtanReplacer(new)
-    for e in list(model.component_data_objects(pyo.Expression, descend_into=True)):
-        e.set_value(walker.walk_expression(e.expr))
-    for c in list(model.component_data_objects(pyo.Constraint, active=True, descend_into=True)):
-        if c.parent_component() is not model.atan_eqn:
-            c.set_value(walker.walk_expression(c.expr))
-    for o in model.component_data_objects(pyo.Objective, active=True, descend_into=True):
-        o.set_value(walker.walk_expression(o.expr))
-    return len(model.atan_w)
+    if "mip_smooth_objective" not in ts:
+        return {}
+    obj = ts["mip_objective"].to_numpy(dtype=float)
+    smooth = ts["mip_smooth_objective"].to_numpy(dtype=float)
+    both = np.isfinite(obj) & np.isfinite(smooth)
+    worse = obj[both] > smooth[both] + atol + rtol * np.abs(smooth[both])
+    return {"steps_with_smooth_objective": int(both.sum()),
+            "steps_worse_than_smooth": int(worse.sum())}
