@@ -167,7 +167,8 @@ def test_time_limit_and_a_failed_linearisation_fall_back(rest):
     first = ctl.solve(state, hist, POS, POS, DIST, EST, 11.0)
     assert first.success
     # 1 ms: the solver stops at its limit (with the start as incumbent, or none)
-    ctl.mip = dataclasses.replace(ctl.mip, time_limit=1e-3, min_solver_s=1e-3, reserve_s=0.0)
+    ctl.mip = dataclasses.replace(ctl.mip, time_limit=1e-3, min_solver_s=1e-3, reserve_s=0.0,
+                                  pattern_nlp=False)  # no candidates to fall back on
     late = ctl.solve(state, hist, POS, first.u, DIST, EST, 11.0)
     assert late.status == "maxTimeLimit" and late.columns["mip_time_limit_hit"]
     assert late.success == (late.source == "solver")
@@ -194,7 +195,13 @@ def test_miqp_closed_loop_predicts_the_sticky_plant():
     for i in ("a_c", "a_f"):
         assert ts[f"{i}_pos"].to_numpy() == pytest.approx(ts[f"mip_pred_{i}"].to_numpy(),
                                                           abs=1e-4)
+    # the applied objective never exceeds that of (17)'s plan played through model (1)
+    obj, smooth = ts["mip_objective"].to_numpy(), ts["mip_smooth_objective"].to_numpy()
+    assert np.isfinite(obj).all() and np.isfinite(smooth).all()
+    assert (obj <= smooth + 1e-6 + 1e-6 * np.abs(smooth)).all()
+    assert set(ts["mip_candidate"]) <= {"smooth", "stuck", "shifted"}
     mip = r.metrics["mip"]
+    assert mip["steps_worse_than_smooth"] == 0
     assert mip["formulation"] == "miqp" and mip["solver"] == "gurobi" and mip["steps"] == 3
 
 

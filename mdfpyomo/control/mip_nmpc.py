@@ -109,6 +109,8 @@ class MIPConfig:
         the same problem, each solver's faster form, docs/mip.md).
     rel_gap : (miqp) relative optimality gap at which the solver stops.
     pattern_nlp : (minlp) solve the candidates (the incumbent) before the solver.
+    keep_model : (miqp) build the MIQP's Pyomo model once and update its
+        numbers every step (False: build and transform it every step).
     transformation : how model (1)'s disjunctions become a MI(N)LP,
         ``bigm`` or ``hull`` (its band f_s is the controller's parameter).
     scip : extra SCIP parameters.
@@ -124,6 +126,7 @@ class MIPConfig:
     miqp_form: str = "auto"
     rel_gap: float = 1e-3
     pattern_nlp: bool = True
+    keep_model: bool = True
     transformation: str = "bigm"
     scip: dict = field(default_factory=dict)
     mindtpy: dict = field(default_factory=dict)

@@ -65,11 +65,9 @@ next execution's Newton iterations.
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import time
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -78,262 +76,21 @@ from pyomo.environ import units as u
 from scipy.sparse.linalg import splu
 
 from mdfpyomo.control.links import Direct, FlapLink
+from mdfpyomo.control.mip_candidates import Outcome, choose
 from mdfpyomo.control.mip_nmpc import MIPConfig, MIPResult, relative_gap
-from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, no_target
-from mdfpyomo.control.scip import Scip
+from mdfpyomo.control.miqp_problem import (COST_FORMS, MIQP_SOLVERS, CondensedMIQP,  # noqa: F401
+                                           build_miqp, first_move, set_start, solve_miqp,
+                                           update_miqp, z_index)
+from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, NMPCResult, no_target
 from mdfpyomo.kept_nlp import SolveStats
 from mdfpyomo.model.dryer import DryerConfig
 from mdfpyomo.parameters import Parameters
-from mdfpyomo.stiction.mip import (DISJUNCTS, StickSlipConfig, build_stick_slip, inside_band,
-                                   play_plan, stuck_first, transform)
+from mdfpyomo.stiction.mip import DISJUNCTS, StickSlipConfig, inside_band, stuck_first
 
 log = logging.getLogger("mdfpyomo.control.miqp")
 
-#: Pyomo (pyomo.contrib.solver) solver of each MIQP solver name (scip: with the
-#: ranged-constraint fix of :mod:`mdfpyomo.control.scip`).
-MIQP_SOLVERS = {"gurobi": "gurobi_direct_minlp", "scip": "scip_direct"}
-
-
 class LinearisationError(RuntimeError):
     """Newton's method found no dryer trajectory at the linearisation point."""
-
-
-@dataclass(frozen=True)
-class CondensedMIQP:
-    """The numbers of one MIQP (module docstring), in %, degC and the weights of (17).
-
-    Attributes
-    ----------
-    H_c : control horizon, samples.
-    z0 : the linearisation point (2 H_c + 4,), flap-major per move: u_a(k)
-        for k = 0..H_c-1 (a_c, a_f), u_a(H_c), u_s.
-    Q, g, const : the tracking and regulariser cost z'Qz + g'z + const.
-    T_in0, S_T : T_in at the sample points after t0 (n,) and dT_in/dz (n, 24).
-    X_fs0, S_Xfs, T_ins0, S_Ts : the steady state's X_f and T_in and their
-        gradients (24,).
-    pos0 : the measured flap positions, %.
-    u_prev : the last commands u(-1), %.
-    X_fR : set point, %.
-    cfg : the NMPC's weights and limits (w_u, w_sp, w_soft, T_in_min,
-        T_in_max, u_min, u_max, du_max) as a dict.
-    f_s : the band of model (1) the controller assumed, %.
-    """
-
-    H_c: int
-    z0: np.ndarray
-    Q: np.ndarray
-    g: np.ndarray
-    const: float
-    T_in0: np.ndarray
-    S_T: np.ndarray
-    X_fs0: float
-    S_Xfs: np.ndarray
-    T_ins0: float
-    S_Ts: np.ndarray
-    pos0: dict
-    u_prev: dict
-    X_fR: float
-    cfg: dict
-    f_s: float
-
-    def to_json(self, path: str | Path) -> None:
-        """Write the problem to a JSON file."""
-        doc = {k: (v.tolist() if isinstance(v, np.ndarray) else v)
-               for k, v in self.__dict__.items()}
-        Path(path).write_text(json.dumps(doc) + "\n")
-
-    @classmethod
-    def from_json(cls, path: str | Path) -> "CondensedMIQP":
-        """Read a problem written by :meth:`to_json`."""
-        doc = json.loads(Path(path).read_text())
-        arrays = ("z0", "Q", "g", "T_in0", "S_T", "S_Xfs", "S_Ts")
-        return cls(**{k: (np.asarray(v, dtype=float) if k in arrays else v)
-                      for k, v in doc.items()})
-
-
-def z_index(j: int, k: int) -> int:
-    """Position in z of flap ``j`` at move ``k`` (k = H_c: the tail, H_c + 1: u_s)."""
-    return 2 * k + j
-
-
-#: Ways of writing the MIQP's convex cost (:func:`build_miqp`).
-COST_FORMS = ("epigraph", "objective")
-
-
-def build_miqp(p: CondensedMIQP, stick: StickSlipConfig | None = None,
-               form: str = "epigraph"):
-    """The MIQP of ``p`` as a Pyomo model (model (1) transformed by ``stick``'s option).
-
-    ``stick`` defaults to model (1) with the recorded problem's band ``p.f_s``
-    and the big-M transformation.
-
-    ``form``: ``epigraph`` bounds each square of the cost by its own variable
-    (sq_j >= lam_j mode_j^2, a MIQCP with a linear objective), ``objective``
-    puts the squares into the objective (a MIQP).  The same problem; which
-    one a solver finishes sooner differs (docs/mip.md).
-
-    Returns
-    -------
-    ConcreteModel with the commands ``u[i, k]``, ``u_s[i]``, the positions
-    ``stick.u_a[i, k]`` and the objective ``obj``.
-    """
-    c, H_c = p.cfg, p.H_c
-    stick = stick or StickSlipConfig(f_s=p.f_s)
-    q = pyo.ConcreteModel(name="miqp")
-    q.flaps = pyo.Set(initialize=FLAPS, ordered=True)
-    q.moves = pyo.RangeSet(0, H_c - 1)
-    q.u = pyo.Var(q.flaps, q.moves, bounds=(c["u_min"], c["u_max"]), units=u.percent,
-                  initialize=lambda q, i, k: p.z0[z_index(FLAPS.index(i), k)],
-                  doc="commands u(k), %")
-    q.u_s = pyo.Var(q.flaps, bounds=(c["u_min"], c["u_max"]), units=u.percent,
-                    initialize=lambda q, i: p.z0[z_index(FLAPS.index(i), H_c + 1)],
-                    doc="steady-state input, %")
-    q.pos0 = pyo.Var(q.flaps, units=u.percent, doc="measured positions u_a(-1), %")
-    for i in FLAPS:
-        q.pos0[i].fix(p.pos0[i])
-    q.stick = pyo.Block()
-    build_stick_slip(q.stick, FLAPS, H_c + 1,
-                     command=lambda i, k: q.u[i, k] if k < H_c else q.u_s[i],
-                     start=lambda i: q.pos0[i], cfg=stick)
-    for i in FLAPS:
-        for k in range(H_c + 1):
-            q.stick.u_a[i, k].set_value(p.z0[z_index(FLAPS.index(i), k)])
-    transform(q, q.stick, stick)
-    # the tail is the steady state (docs/mip.md, "The tail"): a stuck last
-    # move puts u_s at the held position
-    q.tail_eqn = pyo.Constraint(q.flaps, rule=lambda q, i: q.stick.u_a[i, H_c] == q.u_s[i],
-                                doc="the tail position is the steady-state input, %")
-    z = [q.stick.u_a[i, k] for k in range(H_c + 1) for i in FLAPS] + [q.u_s[i] for i in FLAPS]
-
-    def lin(v0, grad):
-        return v0 + sum(float(grad[a]) * (z[a] - float(p.z0[a])) for a in range(len(z))
-                        if grad[a] != 0.0)
-
-    q.s_pos = pyo.Var(bounds=(0, None), initialize=0.0, units=u.percent)
-    q.s_neg = pyo.Var(bounds=(0, None), initialize=0.0, units=u.percent)
-    q.s_lo = pyo.Var(bounds=(0, None), initialize=0.0, units=u.K, doc="largest T_in < 160, K")
-    q.s_hi = pyo.Var(bounds=(0, None), initialize=0.0, units=u.K, doc="largest T_in > 210, K")
-    q.offset_eqn = pyo.Constraint(expr=lin(p.X_fs0, p.S_Xfs) - p.X_fR == q.s_pos - q.s_neg)
-    q.T_ins_eqn = pyo.Constraint(expr=pyo.inequality(c["T_in_min"], lin(p.T_ins0, p.S_Ts),
-                                                     c["T_in_max"]))
-    q.pts = pyo.RangeSet(0, len(p.T_in0) - 1)
-    q.T_in_lo_eqn = pyo.Constraint(q.pts, rule=lambda q, j: lin(p.T_in0[j], p.S_T[j]) + q.s_lo
-                                   >= c["T_in_min"])
-    q.T_in_hi_eqn = pyo.Constraint(q.pts, rule=lambda q, j: lin(p.T_in0[j], p.S_T[j]) - q.s_hi
-                                   <= c["T_in_max"])
-
-    def du(i, k):
-        return q.u[i, k] - (p.u_prev[i] if k == 0 else q.u[i, k - 1])
-    q.du_eqn = pyo.Constraint(q.flaps, q.moves,
-                              rule=lambda q, i, k: (-c["du_max"], du(i, k), c["du_max"]))
-    q.du_final_eqn = pyo.Constraint(
-        q.flaps, rule=lambda q, i: (-c["du_max"], q.u_s[i] - q.u[i, H_c - 1], c["du_max"]))
-    # z'Qz + g'z + c as a sum of squares, Q = V diag(lam) V': with y = V'z,
-    # lam y^2 + h y = lam (y - y*)^2 - h^2 / (4 lam), y* = -h / (2 lam).  Written
-    # in z the terms are ~1e6 and cancel to the optimum's ~1e-3, which SCIP's
-    # tolerances cannot resolve (it stalled at 106 against Gurobi's 0.0019).
-    lam, V = np.linalg.eigh(p.Q)
-    h = V.T @ p.g
-    keep = lam > 1e-9 * max(float(lam.max()), 1e-300)
-    y_star = np.where(keep, -h / (2.0 * np.where(keep, lam, 1.0)), 0.0)
-    const = float(p.const) - float(np.sum(np.where(keep, h * h / (4.0 * np.where(keep, lam, 1.0)),
-                                                   0.0)))
-    q.modes = pyo.Set(initialize=[int(j) for j in np.flatnonzero(keep)], ordered=True)
-    q.mode = pyo.Var(q.modes, initialize=0.0, doc="v_j'z - y*_j, the cost's eigen-coordinates")
-    q.mode_eqn = pyo.Constraint(q.modes, rule=lambda q, j: q.mode[j] == sum(
-        float(V[a, j]) * z[a] for a in range(len(z)) if V[a, j] != 0.0) - float(y_star[j]))
-    flat = sum(float(h[j]) * sum(float(V[a, j]) * z[a] for a in range(len(z)))
-               for j in np.flatnonzero(~keep))
-    # each square bounded by its own epigraph variable: a separable convex
-    # problem, whose outer approximation SCIP closes in a few cuts per term
-    # (with one quadratic objective it stalled in the root node's cut loop)
-    if form not in COST_FORMS:
-        raise ValueError(f"unknown cost form {form!r}; use {', '.join(COST_FORMS)}")
-    if form == "epigraph":
-        q.sq = pyo.Var(q.modes, bounds=(0, None), initialize=0.0, doc="lam_j (v_j'z - y*_j)^2")
-        q.sq_eqn = pyo.Constraint(q.modes,
-                                  rule=lambda q, j: q.sq[j] >= float(lam[j]) * q.mode[j] ** 2)
-        q.sq_du = pyo.Var(q.flaps, q.moves, bounds=(0, None), initialize=0.0, doc="w_u du(k)^2")
-        q.sq_du_eqn = pyo.Constraint(q.flaps, q.moves, rule=lambda q, i, k:
-                                     q.sq_du[i, k] >= c["w_u"] * du(i, k) ** 2)
-        track = sum(q.sq[j] for j in q.modes)
-        moves = sum(q.sq_du[i, k] for i in FLAPS for k in q.moves)
-    else:
-        track = sum(float(lam[j]) * q.mode[j] ** 2 for j in q.modes)
-        moves = sum(c["w_u"] * du(i, k) ** 2 for i in FLAPS for k in q.moves)
-    q.cost_track = pyo.Expression(expr=track + flat + const)
-    q.cost_du = pyo.Expression(expr=moves)
-    q.obj = pyo.Objective(expr=q.cost_track + q.cost_du + c["w_sp"] * (q.s_pos + q.s_neg)
-                          + c["w_soft"] * (q.s_lo + q.s_hi))
-    return q
-
-
-def solve_miqp(q, solver: str, time_limit: float, options: dict | None = None,
-               start: bool = False, rel_gap: float | None = None):
-    """Solve the MIQP ``q`` with ``gurobi`` or ``scip``; loads the incumbent if any.
-
-    ``start``: the model's current values are a start (:func:`set_start`):
-    SCIP gets every variable with a value, Gurobi the binaries.
-    ``rel_gap``: stop at this relative gap (the solver's default if None).
-
-    Returns
-    -------
-    (status, incumbent, bound, found): the termination condition's name,
-    the incumbent's objective (NaN without one), the best bound (-inf
-    without one), whether an incumbent was loaded.
-    """
-    from pyomo.contrib.solver.common.factory import SolverFactory
-    from pyomo.contrib.solver.common.results import SolutionStatus
-
-    if solver not in MIQP_SOLVERS:
-        raise ValueError(f"unknown MIQP solver {solver!r}; use {', '.join(MIQP_SOLVERS)}")
-    opts = dict(options or {})
-    if solver == "scip":
-        opts.setdefault("display/verblevel", 0)  # docs/design.md section 3: the pipe can deadlock
-    else:
-        opts.setdefault("OutputFlag", 0)
-        opts.setdefault("Threads", 1)
-        # outer approximation of the epigraph constraints: 1.35 s against
-        # 1.73 s (automatic) and > 30 s (QCP relaxations) on a recorded problem
-        opts.setdefault("MIQCPMethod", 1)
-    opt = Scip() if solver == "scip" else SolverFactory(MIQP_SOLVERS[solver])
-    res = opt.solve(
-        q, time_limit=max(time_limit, 1e-3), load_solutions=False,
-        raise_exception_on_nonoptimal_result=False, solver_options=opts,
-        warmstart_discrete_vars=start, **({} if rel_gap is None else {"rel_gap": rel_gap}))
-    found = res.solution_status in (SolutionStatus.optimal, SolutionStatus.feasible)
-    if found:
-        res.solution_loader.load_vars()
-    incumbent = (float(res.incumbent_objective)
-                 if found and res.incumbent_objective is not None else math.nan)
-    bound = float(res.objective_bound) if res.objective_bound is not None else -math.inf
-    return res.termination_condition.name, incumbent, bound, found
-
-
-def set_start(q, commands: np.ndarray, u_s: np.ndarray, stick: StickSlipConfig) -> None:
-    """Put a feasible start into MIQP ``q``: ``commands`` (H_c, 2) and ``u_s`` played
-    through model (1) from the measured positions give u_a and the binaries
-    (:func:`~mdfpyomo.stiction.mip.play_plan`: a stuck tail puts u_s at the held position).
-
-    The other continuous variables are left without a value (SCIP completes them).
-    """
-    H_c = len(commands)
-    for j, i in enumerate(FLAPS):
-        cmds = [float(c) for c in commands[:, j]] + [float(u_s[j])]
-        for k, (cmd, pos, state) in enumerate(play_plan(q.pos0[i].value, cmds, stick)):
-            (q.u[i, k] if k < H_c else q.u_s[i]).set_value(cmd, skip_validation=True)
-            q.stick.u_a[i, k].set_value(pos)
-            for name in DISJUNCTS:
-                getattr(q.stick, name)[i, k].binary_indicator_var.set_value(int(name == state))
-    for comp in (q.mode, getattr(q, "sq", None), getattr(q, "sq_du", None), q.s_pos, q.s_neg,
-                 q.s_lo, q.s_hi):
-        for v in (comp.values() if comp is not None else ()):
-            v.set_value(None)
-
-
-def first_move(q) -> dict:
-    """u(0) of a solved MIQP, %."""
-    return {i: float(q.u[i, 0].value) for i in FLAPS}
 
 
 class MIQPNMPC(NMPC):
@@ -367,6 +124,8 @@ class MIQPNMPC(NMPC):
         self.stick = StickSlipConfig(f_s=self.f_s, transformation=mip.transformation)
         self._setup_linearisation()
         self._plan = None        # {"u_a": (H_c+1, 2), "u_s": (2,), "u": (H_c, 2)} applied
+        self._q = None           # the MIQP's Pyomo model, built once (build_miqp)
+        self.candidate_s = 0.5   # time limit of one candidate's fixed-pattern QP, s
         self.last_problem = None  # the CondensedMIQP of the last execution
         self._step = 0
         if mip.record:
@@ -445,8 +204,18 @@ class MIQPNMPC(NMPC):
             p.to_json(Path(self.mip.record) / f"step{self._step:04d}.json")
         self._step += 1
         linearise_s = time.perf_counter() - t_start
-        q = build_miqp(p, self.stick, form=self.form)
-        set_start(q, *self._start_plan(u_prev, positions), self.stick)
+        q = self._miqp(p)
+        outcome = None
+        if self.mip.pattern_nlp:
+            smooth = self._smooth_plan(state, X_history, positions, u_prev, disturbances,
+                                       estimates, X_fR)
+            outcome = self._candidates(q, positions, smooth, u_prev)
+        pattern_s = time.perf_counter() - t_start - linearise_s
+        have = outcome is not None and bool(outcome.best)
+        if have:
+            _restore(outcome.solution)
+        else:
+            set_start(q, *self._start_plan(u_prev, positions), self.stick)
         # the solver gets what is left of the step, less a reserve for loading
         # its answer and for the MHE of the next sample
         left = max(self.mip.min_solver_s,
@@ -460,12 +229,19 @@ class MIQPNMPC(NMPC):
             log.warning("%s failed on the MIQP: %s", self.mip.solver, exc)
             status, incumbent, bound, found = f"error: {type(exc).__name__}", math.nan, -math.inf, False
         solver_s = time.perf_counter() - t_solver
+        source = "solver"
+        if have and (not found or outcome.objective < incumbent - 1e-9):
+            _restore(outcome.solution)
+            incumbent, found, source = outcome.objective, True, "candidate"
         wall = time.perf_counter() - t_start
         gap = relative_gap(incumbent, bound) if found else math.nan
         stats = SolveStats(success=found, status=0 if found else -1, message=status,
                            iterations=newton, wall_s=wall, ipopt_s=solver_s,
                            objective=incumbent if found else math.nan)
-        extra = {"status": status, "gap": gap, "solver_s": solver_s, "linearise_s": linearise_s}
+        extra = {"status": status, "gap": gap, "solver_s": solver_s, "linearise_s": linearise_s,
+                 "pattern_s": pattern_s, "candidate": outcome.best if outcome else "",
+                 "objective": incumbent if found else math.nan,
+                 "candidate_objectives": outcome.objectives if outcome else {}}
         if not found:
             self._x = x
             return self._fallback_result(u_prev, stats, extra)
@@ -488,8 +264,62 @@ class MIQPNMPC(NMPC):
         decision = {i: float(plan[0, j]) for j, i in enumerate(FLAPS)}
         return MIPResult(u=decision, u_s={i: float(u_s[j]) for j, i in enumerate(FLAPS)},
                          X_fs=X_fs, T_ins=T_ins, plan=plan, stats=stats, success=True,
-                         fallback="none", source="solver", **extra,
+                         fallback="none", source=source, **extra,
                          predicted={i: float(ua[0, j]) for j, i in enumerate(FLAPS)})
+
+    def _smooth_plan(self, state, X_history, positions, u_prev, disturbances, estimates,
+                     X_fR) -> NMPCResult:
+        """Problem (17) with the direct link on this controller's own kept NLP."""
+        keep = self._last_plan
+        try:
+            return NMPC.solve(self, state, X_history, positions, u_prev, disturbances,
+                              estimates, X_fR)
+        finally:
+            self._last_plan = keep  # the MIQP's fallback plan, not (17)'s
+
+    def _candidates(self, q, positions: dict, smooth: NMPCResult, u_prev: dict) -> Outcome:
+        """The candidates of :mod:`~mdfpyomo.control.mip_candidates` (no relaxation), each
+        solved as the MIQP with its binaries fixed (a convex QP)."""
+        H_c, cfg = self.cfg.H_c, self.cfg
+        pos = np.array([positions[i] for i in FLAPS])
+        plans = {"stuck": np.tile(pos, (H_c + 1, 1))}
+        if smooth.success:
+            plans["smooth"] = np.vstack([smooth.plan, [[smooth.u_s[i] for i in FLAPS]]])
+        if self._plan is not None:
+            cmds, u_s = self._start_plan(u_prev, positions)
+            plans["shifted"] = np.vstack([cmds, u_s[None, :]])
+        ys = [getattr(q.stick, d)[i, k].binary_indicator_var for d in DISJUNCTS
+              for i in FLAPS for k in range(H_c + 1)]
+        opts = self.mip.scip if self.mip.solver == "scip" else None
+
+        def solve(pattern):
+            for j, i in enumerate(FLAPS):
+                for k in range(H_c + 1):
+                    cmd = min(max(float(pattern.commands[k, j]), cfg.u_min), cfg.u_max)
+                    (q.u[i, k] if k < H_c else q.u_s[i]).set_value(cmd)
+                    q.stick.u_a[i, k].set_value(float(pattern.positions[k, j]))
+                    for d in DISJUNCTS:
+                        getattr(q.stick, d)[i, k].binary_indicator_var.fix(
+                            int(pattern.states[k][j] == d))
+            try:
+                status, obj, _, found = solve_miqp(q, self.mip.solver, self.candidate_s, opts,
+                                                   rel_gap=1e-6)
+            except Exception as exc:  # as a failed candidate, not a crash
+                log.info("fixed-pattern MIQP failed: %s", exc)
+                found = False
+            for y in ys:
+                y.unfix()
+            return (obj, _snapshot(q)) if found else (math.nan, None)
+
+        return choose(plans, pos, self.stick, solve)
+
+    def _miqp(self, p: CondensedMIQP):
+        """The MIQP with the numbers of ``p``: built the first time, then updated."""
+        if self.mip.keep_model and self._q is not None:
+            update_miqp(self._q, p)
+        else:
+            self._q = build_miqp(p, self.stick, form=self.form)
+        return self._q
 
     @property
     def form(self) -> str:
@@ -615,3 +445,13 @@ def _within(component, block) -> bool:
             return True
         b = b.parent_block()
     return False
+
+
+def _snapshot(q) -> list:
+    """(Var, value) of every variable of ``q``."""
+    return [(v, v.value) for v in q.component_data_objects(pyo.Var, descend_into=True)]
+
+
+def _restore(snapshot) -> None:
+    for v, val in snapshot:
+        v.set_value(val, skip_validation=True)
