@@ -135,7 +135,7 @@ def test_mip_closed_loop_with_mindtpy():
 def minlp():
     """A MINLP NMPC (SCIP's model) at the nominal rest, and a function solving one step."""
     pytest.importorskip("pyscipopt")
-    from mdfpyomo.control.mip_nmpc import MIPConfig, MIPNMPC
+    from mdfpyomo.control.mip_nmpc import MINLPConfig, MIPNMPC
     from mdfpyomo.loop.model_plant import ModelPlant
     from mdfpyomo.parameters import load_parameters
 
@@ -147,7 +147,7 @@ def minlp():
     pos = {"a_c": OP.a_c, "a_f": OP.a_f}
     plant.step(pos, {**dist, "X0": OP.X0})
     # 4 s: the candidate NLPs' max_cpu_time, ample on a loaded machine
-    ctl = MIPNMPC(P, mip=MIPConfig(solver="scip", time_limit=4.0))
+    ctl = MIPNMPC(P, mip=MINLPConfig(solver="scip", time_limit=4.0))
 
     def step(u_prev, X_fR=11.0):
         tv = plant.true_values()

@@ -9,9 +9,9 @@ import pyomo.environ as pyo
 pytest.importorskip("gurobipy")
 pytest.importorskip("pyscipopt")
 
-from mdfpyomo.control.mip_nmpc import MIPConfig  # noqa: E402
-from mdfpyomo.control.miqp_nmpc import (CondensedMIQP, MIQPNMPC, build_miqp, first_move,  # noqa: E402
-                                        solve_miqp)
+from mdfpyomo.control.mip_config import MIPConfig  # noqa: E402
+from mdfpyomo.control.miqp_nmpc import (CondensedMIQP, MIQPConfig, MIQPNMPC, build_miqp,  # noqa: E402
+                                        first_move, solve_miqp)
 from mdfpyomo.control.scip import Scip  # noqa: E402
 from mdfpyomo.loop.model_plant import ModelPlant  # noqa: E402
 from mdfpyomo.parameters import load_parameters  # noqa: E402
@@ -21,7 +21,7 @@ OP = P.operating
 DIST = {"q_f": OP.q_f, "T_amb": OP.T_amb, "W_amb": OP.W_amb, "T_hot": OP.T_hot}
 EST = {"X0": OP.X0, "gamma1": P.dryer.gamma1, "K_f": P.dryer.K_f, "K_T": P.dryer.K_T}
 POS = {"a_c": OP.a_c, "a_f": OP.a_f}
-GUROBI = MIPConfig(solver="gurobi", formulation="miqp")
+GUROBI = MIQPConfig(solver="gurobi")
 
 
 def test_scip_keeps_the_constant_of_a_ranged_constraint():
@@ -56,6 +56,20 @@ def _hand_made(target_offset=0.3, H_c=2):
                          T_in0=np.array([180.0]), S_T=weak[None, :], X_fs0=11.0,
                          S_Xfs=weak, T_ins0=180.0, S_Ts=weak, pos0=pos,
                          u_prev=dict(pos), X_fR=11.0, cfg=cfg, f_s=0.5)
+
+
+def test_the_loop_settings_give_each_formulation_its_own_config():
+    from mdfpyomo.control.mip_nmpc import MINLPConfig
+
+    loop = MIPConfig(solver="scip", formulation="miqp", rel_gap=1e-4, time_limit=3.0)
+    assert loop.miqp() == MIQPConfig(solver="scip", rel_gap=1e-4, time_limit=3.0)
+    assert MIPConfig(solver="pattern").minlp() == MINLPConfig(solver="pattern")
+    with pytest.raises(ValueError, match="does not take the miqp"):
+        MIQPConfig(solver="mindtpy")
+    with pytest.raises(ValueError, match="does not take the minlp"):
+        MINLPConfig(solver="gurobi")
+    with pytest.raises(ValueError, match="formulation"):
+        MIQPNMPC.__init__(object.__new__(MIQPNMPC), P, mip=MIPConfig(solver="scip"))
 
 
 def test_a_stuck_tail_puts_the_steady_state_at_the_held_position():
@@ -186,7 +200,8 @@ def test_time_limit_and_a_failed_linearisation_fall_back(rest):
 def test_miqp_closed_loop_predicts_the_sticky_plant():
     from mdfpyomo.loop.runner import LoopConfig, run_loop
 
-    cfg = LoopConfig(method="mip", duration=15.0, progress=False, mip=GUROBI)
+    cfg = LoopConfig(method="mip", duration=15.0, progress=False,
+                     mip=MIPConfig(solver="gurobi", formulation="miqp"))
     r = run_loop(cfg, P)
     ts = r.timeseries
     assert len(ts) == 3 and (ts["mip_status"].astype(str) != "").all()

@@ -67,119 +67,18 @@ import numpy as np
 import pyomo.environ as pyo
 
 from mdfpyomo.control.links import FlapLink, StickSlip
-from mdfpyomo.control.mip_candidates import CANDIDATES, Outcome, choose
+from mdfpyomo.control.mip_candidates import Outcome, choose
+from mdfpyomo.control.mip_config import (FALLBACKS, FORMULATION_SOLVERS, FORMULATIONS,  # noqa: F401
+                                         MIP_SOLVERS, MINLPConfig, MIPConfig, MIPResult,
+                                         mip_summary, relative_gap, smooth_check)
 from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, NMPCResult, no_target
 from mdfpyomo.control.scip import Scip, atan_as_variables
 from mdfpyomo.kept_nlp import KeptNLP, SolveStats
 from mdfpyomo.model.dryer import DryerConfig
 from mdfpyomo.parameters import Parameters
-from mdfpyomo.stiction.mip import TRANSFORMATIONS, binaries, inside_band, stuck_first, transform
+from mdfpyomo.stiction.mip import binaries, inside_band, stuck_first, transform
 
 log = logging.getLogger("mdfpyomo.control.mip")
-
-#: Solvers by name (gurobi: the linearised MIQP only).
-MIP_SOLVERS = ("scip", "mindtpy", "pattern", "gurobi")
-#: Formulations: the MINLP (the collocated dryer) or the linearised, condensed MIQP.
-FORMULATIONS = ("minlp", "miqp")
-#: The solvers of each formulation.
-FORMULATION_SOLVERS = {"minlp": ("scip", "mindtpy", "pattern"), "miqp": ("gurobi", "scip")}
-#: Fallbacks recorded per step.
-FALLBACKS = ("none", "shifted-plan", "hold")
-
-
-@dataclass(frozen=True)
-class MIPConfig:
-    """The MIP NMPC's solver and model (1) options.
-
-    Attributes
-    ----------
-    solver : ``scip``, ``mindtpy`` or ``pattern`` (the candidates alone)
-        for the MINLP; ``gurobi`` or ``scip`` for the MIQP.
-    formulation : ``minlp`` (problem (17) with the collocated dryer) or
-        ``miqp`` (the dryer linearised about the previous plan and condensed
-        to the flap positions, :mod:`mdfpyomo.control.miqp_nmpc`).
-    time_limit : limit of one step, s (the paper's 4 s budget).
-    min_solver_s : the least time the MIP solver gets after the candidates, s.
-    reserve_s : (miqp) time kept back from the solver for loading its answer
-        and the next MHE, s.
-    record : (miqp) a folder to write every step's problem to, as
-        ``stepNNNN.json`` (:class:`~mdfpyomo.control.miqp_nmpc.CondensedMIQP`).
-    miqp_form : (miqp) how the convex cost is written: ``objective``,
-        ``epigraph`` or ``auto`` (objective for Gurobi, epigraph for SCIP:
-        the same problem, each solver's faster form, docs/mip.md).
-    rel_gap : (miqp) relative optimality gap at which the solver stops.
-    pattern_nlp : (minlp) solve the candidates (the incumbent) before the solver.
-    keep_model : (miqp) build the MIQP's Pyomo model once and update its
-        numbers every step (False: build and transform it every step).
-    transformation : how model (1)'s disjunctions become a MI(N)LP,
-        ``bigm`` or ``hull`` (its band f_s is the controller's parameter).
-    scip : extra SCIP parameters.
-    mindtpy : extra MindtPy options.
-    """
-
-    solver: str = "scip"
-    formulation: str = "minlp"
-    time_limit: float = 4.0
-    min_solver_s: float = 0.5
-    reserve_s: float = 0.4
-    record: str | None = None
-    miqp_form: str = "auto"
-    rel_gap: float = 1e-3
-    pattern_nlp: bool = True
-    keep_model: bool = True
-    transformation: str = "bigm"
-    scip: dict = field(default_factory=dict)
-    mindtpy: dict = field(default_factory=dict)
-
-    def __post_init__(self):
-        if self.solver not in MIP_SOLVERS:
-            raise ValueError(f"unknown MIP solver {self.solver!r}; use {', '.join(MIP_SOLVERS)}")
-        if self.formulation not in FORMULATIONS:
-            raise ValueError(f"unknown MIP formulation {self.formulation!r}; use "
-                             f"{', '.join(FORMULATIONS)}")
-        if self.miqp_form not in ("auto", "objective", "epigraph"):
-            raise ValueError(f"unknown MIQP cost form {self.miqp_form!r}; use auto, objective "
-                             "or epigraph")
-        if not 0 <= self.rel_gap < 1:
-            raise ValueError(f"the relative gap must be in [0, 1), got {self.rel_gap:g}")
-        if self.solver not in FORMULATION_SOLVERS[self.formulation]:
-            raise ValueError(f"solver {self.solver} does not take the {self.formulation} "
-                             f"formulation; use {', '.join(FORMULATION_SOLVERS[self.formulation])}")
-        if not self.time_limit > 0:
-            raise ValueError(f"the MIP time limit must be > 0 s, got {self.time_limit:g}")
-        if self.transformation not in TRANSFORMATIONS:
-            raise ValueError(f"unknown transformation {self.transformation!r}; use "
-                             f"{', '.join(TRANSFORMATIONS)}")
-
-
-@dataclass(frozen=True)
-class MIPResult(NMPCResult):
-    """One MIP NMPC execution: an NMPCResult plus what the MIP solver reported."""
-
-    status: str = ""        # the solver's termination condition
-    gap: float = math.nan   # relative gap |incumbent - bound| / |incumbent|
-    fallback: str = "none"  # none, shifted-plan or hold
-    source: str = ""        # whose solution was applied: solver, candidate or fallback
-    solver_s: float = math.nan   # wall time of the MIP solver call, s
-    pattern_s: float = math.nan  # wall time of the candidates (with the smooth NMPC), s
-    candidate: str = ""     # the best candidate (mip_candidates.CANDIDATES), "" for none
-    objective: float = math.nan  # objective of the applied plan
-    candidate_objectives: dict = field(default_factory=dict)  # name -> objective
-    linearise_s: float = math.nan  # wall time of the MIQP's linearisation, s
-    predicted: dict = field(default_factory=dict)  # u_a(0) of the applied plan, %
-
-    @property
-    def columns(self) -> dict:
-        """The time series columns of this step."""
-        return {"mip_status": self.status, "mip_gap": self.gap, "mip_fallback": self.fallback,
-                "mip_source": self.source, "mip_solver_s": self.solver_s,
-                "mip_pattern_s": self.pattern_s, "mip_linearise_s": self.linearise_s,
-                "mip_candidate": self.candidate, "mip_objective": self.objective,
-                **{f"mip_{n}_objective": self.candidate_objectives.get(n, math.nan)
-                   for n in CANDIDATES},
-                **{f"mip_pred_{i}": self.predicted.get(i, math.nan) for i in FLAPS},
-                "mip_time_limit_hit": self.status == "maxTimeLimit"}
-
 
 class MIPNMPC(NMPC):
     """Problem (17) with model (1) as disjunctions (see the module docstring).
@@ -187,7 +86,8 @@ class MIPNMPC(NMPC):
     Parameters
     ----------
     params, cfg, dryer_cfg : as :class:`NMPC`.
-    mip : solver and model (1) options.
+    mip : solver and model (1) options (a :class:`MIPConfig` of the loop is
+        taken as its :meth:`~MIPConfig.minlp`).
 
     ``kept`` is the fixed-pattern NLP (binaries held), ``relaxed`` the
     relaxation, ``smooth`` the NMPC of problem (17) with the direct link (the
@@ -195,9 +95,9 @@ class MIPNMPC(NMPC):
     """
 
     def __init__(self, params: Parameters, cfg: NMPCConfig = NMPCConfig(),
-                 dryer_cfg: DryerConfig = DryerConfig(), mip: MIPConfig = MIPConfig(),
+                 dryer_cfg: DryerConfig = DryerConfig(), mip: MINLPConfig = MINLPConfig(),
                  link: FlapLink | None = None):
-        self.mip = mip
+        self.mip = mip.minlp() if isinstance(mip, MIPConfig) else mip
         super().__init__(params, cfg, dryer_cfg,
                          link or StickSlip(transformation=mip.transformation))
         self.stick = self.link.config()
@@ -387,47 +287,3 @@ class MIPNMPC(NMPC):
         found = (ub is not None and math.isfinite(ub)
                  and all(v.value is not None for v in self.m.u.values()))
         return str(tc), ub if found else math.nan, res.problem.lower_bound, found
-
-
-def relative_gap(incumbent: float, bound: float) -> float:
-    """|incumbent - bound| / |incumbent| (NaN without a finite bound)."""
-    if not math.isfinite(bound):
-        return math.nan
-    return abs(incumbent - bound) / max(abs(incumbent), 1e-10)
-
-
-def mip_summary(ts, mip: MIPConfig) -> dict:
-    """Counts of a run's MIP steps from the time series' ``mip_*`` columns."""
-    gaps = ts["mip_gap"].to_numpy(dtype=float)
-    finite = gaps[np.isfinite(gaps)]
-    return {
-        "solver": mip.solver, "formulation": mip.formulation, "time_limit_s": mip.time_limit,
-        "transformation": mip.transformation,
-        "steps": int(len(ts)),
-        "time_limit_hits": int(ts["mip_time_limit_hit"].astype(bool).sum()),
-        "statuses": {str(k): int(v) for k, v in ts["mip_status"].value_counts().items()},
-        "fallbacks": {f: int((ts["mip_fallback"] == f).sum()) for f in FALLBACKS},
-        "candidates": {n: int((ts["mip_candidate"] == n).sum()) for n in CANDIDATES}
-        if "mip_candidate" in ts else {},
-        **smooth_check(ts),
-        "gap_mean": float(finite.mean()) if finite.size else None,
-        "gap_max": float(finite.max()) if finite.size else None,
-        "steps_with_gap": int(finite.size),
-    }
-
-
-def smooth_check(ts, rtol: float = 1e-6, atol: float = 1e-6) -> dict:
-    """Steps whose applied objective exceeds the smooth candidate's (beyond the tolerance).
-
-    Counts over the steps with both ``mip_objective`` and
-    ``mip_smooth_objective``; a solver tolerance of ``rtol`` relative plus
-    ``atol`` absolute.
-    """
-    if "mip_smooth_objective" not in ts:
-        return {}
-    obj = ts["mip_objective"].to_numpy(dtype=float)
-    smooth = ts["mip_smooth_objective"].to_numpy(dtype=float)
-    both = np.isfinite(obj) & np.isfinite(smooth)
-    worse = obj[both] > smooth[both] + atol + rtol * np.abs(smooth[both])
-    return {"steps_with_smooth_objective": int(both.sum()),
-            "steps_worse_than_smooth": int(worse.sum())}

@@ -18,47 +18,25 @@ position u_a(H_c) from sample H_c on) and the steady-state input u_s::
    Jacobian column is split by rows (dryer rows -> tail, steady-state rows
    -> u_s), which is exact because c is linear in that column's
    contributions row by row.
-3. **The MIQP**, in z, the commands u(k) and the binaries of model (1)
-   (:func:`mdfpyomo.stiction.mip.build_stick_slip`, the same disjunctions
-   as the MINLP, ``gdp.bigm`` with the M of the bounds)::
+3. **The MIQP** (:mod:`mdfpyomo.control.miqp_problem`: the problem, its
+   two cost forms, its solvers), with the residual rows r of (17)'s
+   quadratic terms: X_f(t_j) - X_fs (w_X), T_in(t_j) - T_ins (w_T),
+   T_ins - T_in_ref (w_Tref) and a_c,s + a_f,s - sum_ref (w_sum), so that
+   Q = A' W A (24 x 24) is positive semidefinite by construction.  One
+   change from (17): the T_in limits' slacks are one per side (an
+   L-infinity penalty) instead of one per sample, to stay within 200
+   variables (Gurobi's bundled licence for quadratic problems,
+   docs/design.md section 3).  Its Pyomo model is built once and its numbers
+   updated every step (``MIQPConfig.keep_model``).
 
-       min   sum_r w_r (r0_r + A_r (z - z0))^2              tracking and regulariser
-           + sum_k w_u (u(k) - u(k-1))^2 + w_sp (s_pos + s_neg) + w_soft (s_lo + s_hi)
-       s.t.  model (1) on u(0..H_c-1), u_s  ->  u_a(0..H_c)   (disjunctions)
-             X_fs0 + S_Xfs (z - z0) - X_fR = s_pos - s_neg
-             T_in0(t_j) + S_T(t_j) (z - z0) + s_lo >= 160,  ... - s_hi <= 210,  j >= 1
-             160 <= T_ins0 + S_Ts (z - z0) <= 210
-             |u(k) - u(k-1)| <= 5,  |u_s - u(H_c-1)| <= 5,  5 <= u, u_s <= 100
-
-   with the residual rows r of (17)'s quadratic terms: X_f(t_j) - X_fs
-   (w_X), T_in(t_j) - T_ins (w_T), T_ins - T_in_ref (w_Tref) and
-   a_c,s + a_f,s - sum_ref (w_sum).  The quadratic form is assembled in
-   numpy (H = A' W A, 24 x 24) and enters the model as
-   sum_j lam_j (v_j'z - y*_j)^2 over the eigenvectors v_j of H, so that
-   every term is as small as the cost (written as z'Hz + g'z + c its terms
-   are ~1e6 and cancel to ~1e-3; SCIP cannot resolve that).  One change
-   from (17): the T_in limits' slacks are one per side (an L-infinity
-   penalty) instead of one per sample, to stay within 200 variables
-   (Gurobi's bundled licence for quadratic problems, docs/design.md
-   section 3).
-
-Two forms of the same problem (:func:`build_miqp`, ``MIPConfig.miqp_form``):
-``objective`` (the squares in the objective: 138 variables, of them 20
-commands, 2 u_s, 22 positions, 66 binaries, 4 slacks, 24 eigen-coordinates)
-and ``epigraph`` (each square bounded by its own variable and a linear
-objective: 182 variables).  Gurobi (``gurobi_direct_minlp`` of
-pyomo.contrib.solver, which passes quadratic terms as such) is fastest on
-the first, SCIP (:class:`mdfpyomo.control.scip.Scip`) on the second;
-``auto`` gives each its own.  :class:`CondensedMIQP` holds one execution's
-numbers and reads and writes JSON, so that a recorded problem can be solved
-again by either solver in either form (studies/mip_vs_smooth/same_problem.py).
-
-Each step has ``MIPConfig.time_limit`` s: the solver gets what is left
-after the linearisation and the model build, less ``reserve_s``, and stops
-at the relative gap ``rel_gap``.  Its start is the previous commands one
-sample on, played through model (1) (:func:`set_start`).  At the limit its
-incumbent is used if it has one, else the shifted previous plan, else the
-last command is held.
+Each step has ``MIQPConfig.time_limit`` s.  After the linearisation, the
+candidates of :mod:`mdfpyomo.control.mip_candidates` (the smooth (17) plan
+from this controller's own kept NLP, every flap stuck, the previous plan
+shifted) are each solved as the MIQP with its binaries fixed (a convex QP);
+the best is the solver's start and is applied unless the solver returns a
+lower objective.  The solver gets what is left of the step, less
+``reserve_s``, and stops at the relative gap ``rel_gap``.  Without any
+solution the shifted previous plan is applied, else the last command is held.
 The applied plan's predicted dryer point (x + S dz) is the start of the
 next execution's Newton iterations.
 """
@@ -77,7 +55,7 @@ from scipy.sparse.linalg import splu
 
 from mdfpyomo.control.links import Direct, FlapLink
 from mdfpyomo.control.mip_candidates import Outcome, choose
-from mdfpyomo.control.mip_nmpc import MIPConfig, MIPResult, relative_gap
+from mdfpyomo.control.mip_config import MIPConfig, MIPResult, MIQPConfig, relative_gap
 from mdfpyomo.control.miqp_problem import (COST_FORMS, MIQP_SOLVERS, CondensedMIQP,  # noqa: F401
                                            build_miqp, first_move, set_start, solve_miqp,
                                            update_miqp, z_index)
@@ -101,8 +79,10 @@ class MIQPNMPC(NMPC):
     params, cfg, dryer_cfg : as :class:`NMPC`; the linearised NLP is
         problem (17) with the direct link, model (1) (band
         ``params.stiction.f_s``) enters the MIQP.
-    mip : solver (``gurobi`` or ``scip``), time limit and model (1) options;
-        ``formulation`` must be ``miqp``.
+    mip : solver (``gurobi`` or ``scip``), time limit and model (1) options
+        (a :class:`~mdfpyomo.control.mip_config.MIPConfig` of the loop is
+        taken as its :meth:`~mdfpyomo.control.mip_config.MIPConfig.miqp`;
+        its ``formulation`` must be ``miqp``).
     link : must be :class:`~mdfpyomo.control.links.Direct` (or None).
     newton_tol : residual of the dryer's equalities that ends Newton's method.
     newton_max_iter : its largest number of iterations.
@@ -110,11 +90,13 @@ class MIQPNMPC(NMPC):
 
     def __init__(self, params: Parameters, cfg: NMPCConfig = NMPCConfig(),
                  dryer_cfg: DryerConfig = DryerConfig(),
-                 mip: MIPConfig = MIPConfig(solver="gurobi", formulation="miqp"),
+                 mip: MIQPConfig = MIQPConfig(),
                  newton_tol: float = 1e-8, newton_max_iter: int = 10,
                  link: FlapLink | None = None):
-        if mip.formulation != "miqp":
-            raise ValueError(f"MIQPNMPC solves the miqp formulation, not {mip.formulation}")
+        if isinstance(mip, MIPConfig):
+            if mip.formulation != "miqp":
+                raise ValueError(f"MIQPNMPC solves the miqp formulation, not {mip.formulation}")
+            mip = mip.miqp()
         if link is not None and type(link) is not Direct:
             raise ValueError("MIQPNMPC has model (1) in place of a compensation; "
                              f"got the link {link.name}")
@@ -323,7 +305,7 @@ class MIQPNMPC(NMPC):
 
     @property
     def form(self) -> str:
-        """The cost form of the MIQP (``MIPConfig.miqp_form``, ``auto`` resolved)."""
+        """The cost form of the MIQP (``MIQPConfig.miqp_form``, ``auto`` resolved)."""
         if self.mip.miqp_form != "auto":
             return self.mip.miqp_form
         return "objective" if self.mip.solver == "gurobi" else "epigraph"

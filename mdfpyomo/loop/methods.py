@@ -40,10 +40,10 @@ def mip_controller(params, cfg, link):
     if cfg.mip.formulation == "miqp":
         from mdfpyomo.control.miqp_nmpc import MIQPNMPC
 
-        return MIQPNMPC(params, cfg.nmpc, mip=cfg.mip)
+        return MIQPNMPC(params, cfg.nmpc, mip=cfg.mip.miqp())
     from mdfpyomo.control.mip_nmpc import MIPNMPC
 
-    return MIPNMPC(params, cfg.nmpc, mip=cfg.mip, link=link)
+    return MIPNMPC(params, cfg.nmpc, mip=cfg.mip.minlp(), link=link)
 
 
 def _direct(cfg):
