@@ -34,10 +34,10 @@ def main(argv=None) -> int:
     if not problems:
         raise SystemExit(f"no recorded problems in {args.folder}")
     times = {"rebuild": {"model": [], "solve": []}, "keep": {"model": [], "solve": []}}
-    diff, kept = [], None
+    diff, kept, both = [], None, 0
     for _ in range(args.repeat):
         for p in problems:
-            objs = {}
+            objs, done = {}, {}
             for way in ("rebuild", "keep"):
                 t0 = time.perf_counter()
                 if way == "rebuild" or kept is None:
@@ -48,12 +48,15 @@ def main(argv=None) -> int:
                     q = kept
                     update_miqp(q, p)
                 t1 = time.perf_counter()
-                _, obj, _, found = solve_miqp(q, args.solver, args.time_limit, rel_gap=1e-3)
+                status, obj, _, found = solve_miqp(q, args.solver, args.time_limit, rel_gap=1e-3)
                 t2 = time.perf_counter()
                 times[way]["model"].append(t1 - t0)
                 times[way]["solve"].append(t2 - t1)
                 objs[way] = obj if found else math.nan
-            diff.append(abs(objs["rebuild"] - objs["keep"]) / max(abs(objs["rebuild"]), 1e-9))
+                done[way] = status == "convergenceCriteriaSatisfied"
+            if done["rebuild"] and done["keep"]:  # at the time limit the incumbents differ
+                both += 1
+                diff.append(abs(objs["rebuild"] - objs["keep"]) / max(abs(objs["rebuild"]), 1e-9))
     n = len(times["keep"]["model"])
     print(f"{len(problems)} recorded problems x {args.repeat} passes = {n} steps per way, "
           f"{args.solver} on the {args.form} form")
@@ -63,7 +66,8 @@ def main(argv=None) -> int:
         t = {k: np.array(v) for k, v in times[way].items()}
         print(f"| {way} | {t['model'].mean():.4f} | {t['model'].max():.4f} | "
               f"{t['solve'].mean():.4f} | {t['solve'].max():.4f} |")
-    print(f"largest relative objective difference (1e-3 gap): {np.nanmax(diff):.2e}")
+    print(f"{both} of {n} steps solved to the 1e-3 gap both ways; largest relative objective "
+          f"difference among them: {max(diff) if diff else math.nan:.2e}")
     return 0
 
 

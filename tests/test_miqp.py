@@ -98,6 +98,24 @@ def test_a_stuck_tail_puts_the_steady_state_at_the_held_position():
         assert q.u_s[i].value == pytest.approx(p.pos0[i] + 0.501, abs=1e-5)
 
 
+def test_a_kept_model_updated_gives_a_new_builds_optimum():
+    from mdfpyomo.control.miqp_nmpc import update_miqp
+
+    first, second = _hand_made(0.3), _hand_made(2.0)
+    kept = build_miqp(first, form="objective")
+    assert solve_miqp(kept, "gurobi", 30.0, rel_gap=1e-9)[3]
+    update_miqp(kept, second)
+    fresh = build_miqp(second, form="objective")
+    got = [solve_miqp(q, "gurobi", 30.0, rel_gap=1e-9) for q in (kept, fresh)]
+    assert got[0][3] and got[1][3]
+    assert got[0][1] == pytest.approx(got[1][1], abs=1e-8)
+    for i in ("a_c", "a_f"):  # 2 % above: both slip the tail there
+        assert kept.u_s[i].value == pytest.approx(fresh.u_s[i].value, abs=1e-6)
+        assert kept.u_s[i].value == pytest.approx(second.pos0[i] + 2.0, abs=1e-2)
+    with pytest.raises(ValueError, match="differ"):
+        update_miqp(kept, _hand_made(0.3, H_c=3))
+
+
 @pytest.fixture(scope="module")
 def rest():
     """A MIQP NMPC at the nominal steady state, and the numbers of one execution."""
