@@ -209,8 +209,8 @@ def _add_loop(sub) -> None:
     p.add_argument("--drift-rate", type=number, default=None, metavar="SIGMAS_PER_MIN",
                    help="rate of a drift fault, noise deviations per minute (default 4)")
     p.add_argument("--solver", choices=("scip", "mindtpy", "pattern", "gurobi"), default="scip",
-                   help="solver of --method mip (default scip; pattern: the "
-                        "relaxation-and-pattern NLP heuristic alone; gurobi: the linearised "
+                   help="solver of --method mip (default scip; pattern: the candidate "
+                        "incumbents alone, each a fixed-pattern NLP; gurobi: the linearised "
                         "MIQP only)")
     p.add_argument("--mip-formulation", choices=("minlp", "miqp"), default=None,
                    help="problem of --method mip: minlp (the collocated dryer) or miqp (the "

@@ -97,7 +97,7 @@ def _check_mip_loop(r, steps):
     assert len(ts) == steps
     assert (ts["mip_status"].astype(str) != "").all()
     ok = ts["mip_fallback"] == "none"
-    assert ok.all()  # the pattern NLP gives an incumbent at every step
+    assert ok.all()  # the candidates give an incumbent at every step
     # model (1) in the problem predicts what the plant's sticky flaps do with
     # the move sent (eps = 1e-3 keeps the solvers' 1e-6 off the band edge)
     for i in ("a_c", "a_f"):
@@ -122,7 +122,7 @@ def _check_mip_loop(r, steps):
 
 def test_mip_closed_loop_with_scip_predicts_the_sticky_plant():
     pytest.importorskip("pyscipopt")
-    # the default 4 s: the pattern NLP has it as max_cpu_time, ample on a loaded machine
+    # the default 4 s: each candidate NLP has it as max_cpu_time, ample on a loaded machine
     _check_mip_loop(_mip_loop("scip", 10.0, 4.0), 2)
 
 
@@ -186,7 +186,7 @@ def test_time_limit_without_incumbent_falls_back_to_the_plan_then_holds(minlp):
     keep = ctl.mip
     first = step(pos)
     assert first.success and first.fallback == "none" and first.plan.shape == (10, 2)
-    # no pattern NLP and 1 ms for SCIP: no incumbent, a real time-limit hit
+    # no candidates and 1 ms for SCIP: no incumbent, a real time-limit hit
     ctl.mip = dataclasses.replace(ctl.mip, pattern_nlp=False, time_limit=1e-3,
                                   min_solver_s=1e-3)
     late = step(first.u)
