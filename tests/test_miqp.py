@@ -9,9 +9,9 @@ import pyomo.environ as pyo
 pytest.importorskip("gurobipy")
 pytest.importorskip("pyscipopt")
 
-from mdfpyomo.control.mip_nmpc import MIPConfig  # noqa: E402
-from mdfpyomo.control.miqp_nmpc import (CondensedMIQP, MIQPNMPC, build_miqp, first_move,  # noqa: E402
-                                        solve_miqp)
+from mdfpyomo.control.mip_config import MIPConfig  # noqa: E402
+from mdfpyomo.control.miqp_nmpc import (CondensedMIQP, MIQPConfig, MIQPNMPC, build_miqp,  # noqa: E402
+                                        first_move, solve_miqp)
 from mdfpyomo.control.scip import Scip  # noqa: E402
 from mdfpyomo.loop.model_plant import ModelPlant  # noqa: E402
 from mdfpyomo.parameters import load_parameters  # noqa: E402
@@ -21,7 +21,7 @@ OP = P.operating
 DIST = {"q_f": OP.q_f, "T_amb": OP.T_amb, "W_amb": OP.W_amb, "T_hot": OP.T_hot}
 EST = {"X0": OP.X0, "gamma1": P.dryer.gamma1, "K_f": P.dryer.K_f, "K_T": P.dryer.K_T}
 POS = {"a_c": OP.a_c, "a_f": OP.a_f}
-GUROBI = MIPConfig(solver="gurobi", formulation="miqp")
+GUROBI = MIQPConfig(solver="gurobi")
 
 
 def test_scip_keeps_the_constant_of_a_ranged_constraint():
@@ -36,6 +36,84 @@ def test_scip_keeps_the_constant_of_a_ranged_constraint():
     m.o.sense = pyo.maximize
     assert Scip().solve(m, solver_options={"display/verblevel": 0}).incumbent_objective == \
         pytest.approx(60.0)
+
+
+def _hand_made(target_offset=0.3, H_c=2):
+    """A hand-made MIQP: the cost pulls each u_s ``target_offset`` % above its position."""
+    pos = {"a_c": 20.0, "a_f": 30.0}
+    n = 2 * H_c + 4
+    target = np.zeros(n)
+    Q = np.zeros((n, n))
+    for j, i in enumerate(("a_c", "a_f")):
+        a = 2 * (H_c + 1) + j  # u_s of flap j
+        Q[a, a] = 1.0
+        target[a] = pos[i] + target_offset
+    cfg = {"w_u": 0.5, "w_sp": 1.0, "w_soft": 1000.0, "T_in_min": 160.0, "T_in_max": 210.0,
+           "u_min": 5.0, "u_max": 100.0, "du_max": 5.0}
+    z0 = np.tile([pos["a_c"], pos["a_f"]], H_c + 2)
+    weak = np.full(n, 1e-3)  # outputs that hardly depend on the flaps (no constant rows)
+    return CondensedMIQP(H_c=H_c, z0=z0, Q=Q, g=-2.0 * Q @ target, const=float(target @ Q @ target),
+                         T_in0=np.array([180.0]), S_T=weak[None, :], X_fs0=11.0,
+                         S_Xfs=weak, T_ins0=180.0, S_Ts=weak, pos0=pos,
+                         u_prev=dict(pos), X_fR=11.0, cfg=cfg, f_s=0.5)
+
+
+def test_the_loop_settings_give_each_formulation_its_own_config():
+    from mdfpyomo.control.mip_nmpc import MINLPConfig
+
+    loop = MIPConfig(solver="scip", formulation="miqp", rel_gap=1e-4, time_limit=3.0)
+    assert loop.miqp() == MIQPConfig(solver="scip", rel_gap=1e-4, time_limit=3.0)
+    assert MIPConfig(solver="pattern").minlp() == MINLPConfig(solver="pattern")
+    with pytest.raises(ValueError, match="does not take the miqp"):
+        MIQPConfig(solver="mindtpy")
+    with pytest.raises(ValueError, match="does not take the minlp"):
+        MINLPConfig(solver="gurobi")
+    with pytest.raises(ValueError, match="formulation"):
+        MIQPNMPC.__init__(object.__new__(MIQPNMPC), P, mip=MIPConfig(solver="scip"))
+
+
+def test_a_stuck_tail_puts_the_steady_state_at_the_held_position():
+    p = _hand_made(0.3)
+    q = build_miqp(p, form="objective")
+    H_c = p.H_c
+    # the last move (u_s) stuck: the dryer holds u_a(H_c - 1) from H_c on, so
+    # the steady state must be there, although the cost wants it 0.3 % higher
+    for i in ("a_c", "a_f"):
+        q.stick.stuck[i, H_c].binary_indicator_var.fix(1)
+    status, obj, bound, found = solve_miqp(q, "gurobi", 30.0, rel_gap=1e-9)
+    assert found
+    for i in ("a_c", "a_f"):
+        held = q.stick.u_a[i, H_c - 1].value
+        assert q.stick.u_a[i, H_c].value == pytest.approx(held, abs=1e-6)
+        assert q.u_s[i].value == pytest.approx(held, abs=1e-6)
+    assert obj == pytest.approx(2 * 0.3 ** 2, abs=1e-4)
+    # free binaries: slipping the tail past f_s + eps is cheaper (0.201^2 each, and
+    # w_sp times X_fs's weak 1e-3 per % on the tail and u_s of both flaps)
+    for i in ("a_c", "a_f"):
+        q.stick.stuck[i, H_c].binary_indicator_var.unfix()
+    status, obj, bound, found = solve_miqp(q, "gurobi", 30.0, rel_gap=1e-9)
+    assert found and obj == pytest.approx(2 * 0.201 ** 2 + 4 * 0.501e-3, abs=1e-5)
+    for i in ("a_c", "a_f"):
+        assert q.u_s[i].value == pytest.approx(q.stick.u_a[i, H_c].value, abs=1e-6)
+        assert q.u_s[i].value == pytest.approx(p.pos0[i] + 0.501, abs=1e-5)
+
+
+def test_a_kept_model_updated_gives_a_new_builds_optimum():
+    from mdfpyomo.control.miqp_nmpc import update_miqp
+
+    first, second = _hand_made(0.3), _hand_made(2.0)
+    kept = build_miqp(first, form="objective")
+    assert solve_miqp(kept, "gurobi", 30.0, rel_gap=1e-9)[3]
+    update_miqp(kept, second)
+    fresh = build_miqp(second, form="objective")
+    got = [solve_miqp(q, "gurobi", 30.0, rel_gap=1e-9) for q in (kept, fresh)]
+    assert got[0][3] and got[1][3]
+    assert got[0][1] == pytest.approx(got[1][1], abs=1e-8)
+    for i in ("a_c", "a_f"):  # 2 % above: both slip the tail there
+        assert kept.u_s[i].value == pytest.approx(fresh.u_s[i].value, abs=1e-6)
+        assert kept.u_s[i].value == pytest.approx(second.pos0[i] + 2.0, abs=1e-2)
+    with pytest.raises(ValueError, match="differ"):
+        update_miqp(kept, _hand_made(0.3, H_c=3))
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +199,8 @@ def test_time_limit_and_a_failed_linearisation_fall_back(rest):
     first = ctl.solve(state, hist, POS, POS, DIST, EST, 11.0)
     assert first.success
     # 1 ms: the solver stops at its limit (with the start as incumbent, or none)
-    ctl.mip = dataclasses.replace(ctl.mip, time_limit=1e-3, min_solver_s=1e-3, reserve_s=0.0)
+    ctl.mip = dataclasses.replace(ctl.mip, time_limit=1e-3, min_solver_s=1e-3, reserve_s=0.0,
+                                  pattern_nlp=False)  # no candidates to fall back on
     late = ctl.solve(state, hist, POS, first.u, DIST, EST, 11.0)
     assert late.status == "maxTimeLimit" and late.columns["mip_time_limit_hit"]
     assert late.success == (late.source == "solver")
@@ -139,7 +218,8 @@ def test_time_limit_and_a_failed_linearisation_fall_back(rest):
 def test_miqp_closed_loop_predicts_the_sticky_plant():
     from mdfpyomo.loop.runner import LoopConfig, run_loop
 
-    cfg = LoopConfig(method="mip", duration=15.0, progress=False, mip=GUROBI)
+    cfg = LoopConfig(method="mip", duration=15.0, progress=False,
+                     mip=MIPConfig(solver="gurobi", formulation="miqp"))
     r = run_loop(cfg, P)
     ts = r.timeseries
     assert len(ts) == 3 and (ts["mip_status"].astype(str) != "").all()
@@ -148,7 +228,13 @@ def test_miqp_closed_loop_predicts_the_sticky_plant():
     for i in ("a_c", "a_f"):
         assert ts[f"{i}_pos"].to_numpy() == pytest.approx(ts[f"mip_pred_{i}"].to_numpy(),
                                                           abs=1e-4)
+    # the applied objective never exceeds that of (17)'s plan played through model (1)
+    obj, smooth = ts["mip_objective"].to_numpy(), ts["mip_smooth_objective"].to_numpy()
+    assert np.isfinite(obj).all() and np.isfinite(smooth).all()
+    assert (obj <= smooth + 1e-6 + 1e-6 * np.abs(smooth)).all()
+    assert set(ts["mip_candidate"]) <= {"smooth", "stuck", "shifted"}
     mip = r.metrics["mip"]
+    assert mip["steps_worse_than_smooth"] == 0
     assert mip["formulation"] == "miqp" and mip["solver"] == "gurobi" and mip["steps"] == 3
 
 
