@@ -144,9 +144,11 @@ def test_sigterm_during_fit_exits_143_without_a_report(tmp_path):
 
 
 def test_sigint_20_s_into_a_loop_leaves_no_partial_file(tmp_path):
+    """A loop far longer than 20 s (3600 s simulated: on an idle machine 900 s ran in
+    under 20 s), interrupted at 20 s."""
     out = tmp_path / "run"
     p = _start("-m", "mdfpyomo.cli", "loop", "--method", "perfect", "--scenario", "steps",
-               "--duration", "900", "--out", str(out))
+               "--duration", "3600", "--out", str(out))
     time.sleep(20.0)
     assert p.poll() is None, "the loop ended before the signal"
     p.send_signal(signal.SIGINT)
