@@ -67,9 +67,12 @@ class FlapLink:
     #: a short name for the time series and the docs
     name = "direct"
 
-    def bind(self, f_s: float, H_c: int, u_min: float, u_max: float) -> "FlapLink":
-        """Give the link the controller's f_s (%), control horizon and flap limits (%)."""
+    def bind(self, f_s: float, H_c: int, u_min: float, u_max: float,
+             w_u: float) -> "FlapLink":
+        """Give the link the controller's f_s (%), control horizon, flap limits (%) and
+        rate weight w_u (1/%^2)."""
         self.f_s, self.H_c, self.u_min, self.u_max = float(f_s), int(H_c), u_min, u_max
+        self.w_u = float(w_u)
         return self
 
     def build(self, m) -> None:
@@ -157,13 +160,16 @@ class DeadbandPenalty(FlapLink):
     Parameters
     ----------
     cfg : mu, tau1, tau2, eps of (23) and the origin of du(0).
-    w_u : the rate weight of (17) that (22) multiplies, 1/%^2.
+
+    The weight w_u that (22) multiplies is the NMPC's own rate weight of
+    (17), given by :meth:`FlapLink.bind`, so that (24) adds the two terms
+    with one w_u.
     """
 
     name = "db-penalty"
 
-    def __init__(self, cfg: DeadbandConfig = DeadbandConfig(), w_u: float = 0.5):
-        self.cfg, self.w_u = cfg, w_u
+    def __init__(self, cfg: DeadbandConfig = DeadbandConfig()):
+        self.cfg = cfg
 
     def cost(self, m, du):
         if self.cfg.origin == "position":

@@ -96,7 +96,7 @@ class NMPC:
         self.cfg = cfg
         self.dryer_cfg = dryer_cfg
         self.f_s = params.stiction.f_s
-        self.link = (link or Direct()).bind(self.f_s, cfg.H_c, cfg.u_min, cfg.u_max)
+        self.link = (link or Direct()).bind(self.f_s, cfg.H_c, cfg.u_min, cfg.u_max, cfg.w_u)
         self.m = self._build()
         self._compile()
         self._initialised = False

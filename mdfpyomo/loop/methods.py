@@ -61,7 +61,7 @@ def _mpc_windup(cfg):
 def _deadband(cfg):
     from mdfpyomo.control.links import DeadbandPenalty
 
-    return DeadbandPenalty(cfg.compensation.deadband, cfg.nmpc.w_u)
+    return DeadbandPenalty(cfg.compensation.deadband)
 
 
 def _stick_slip(cfg):
