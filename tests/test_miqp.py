@@ -284,3 +284,15 @@ def test_mip_study_caps_slow_variants_and_tables_the_mip_rows(tmp_path):
     assert np.isnan(table.loc["time_limit_hits", "perfect"])
     md = (tmp_path / "table.md").read_text()
     assert "ISE over the first 15 s" in md and "miqp-gurobi" in md
+
+
+def test_a_recording_made_before_problems_carried_f_s_is_read_with_the_fixed_band():
+    from pathlib import Path
+
+    from mdfpyomo.control.miqp_problem import RECORDED_F_S
+
+    rec = Path(__file__).resolve().parents[1] / "studies" / "mip_vs_smooth" / "recorded"
+    p = CondensedMIQP.from_json(rec / "step0030.json")
+    assert p.f_s == RECORDED_F_S == 0.5
+    q = build_miqp(p)
+    assert len(q.stick.u_a) == 2 * (p.H_c + 1)

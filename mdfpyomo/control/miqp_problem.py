@@ -85,11 +85,21 @@ class CondensedMIQP:
 
     @classmethod
     def from_json(cls, path: str | Path) -> "CondensedMIQP":
-        """Read a problem written by :meth:`to_json`."""
+        """Read a problem written by :meth:`to_json`.
+
+        A file recorded before problems carried their band (the four in
+        ``studies/mip_vs_smooth/recorded``) was made with the then fixed
+        f_s = 0.5 %, and is read with it.
+        """
         doc = json.loads(Path(path).read_text())
+        doc.setdefault("f_s", RECORDED_F_S)
         arrays = ("z0", "Q", "g", "T_in0", "S_T", "S_Xfs", "S_Ts")
         return cls(**{k: (np.asarray(v, dtype=float) if k in arrays else v)
                       for k, v in doc.items()})
+
+
+#: The band of the recordings made before problems carried theirs, %.
+RECORDED_F_S = 0.5
 
 
 def z_index(j: int, k: int) -> int:
