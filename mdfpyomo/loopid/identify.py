@@ -52,6 +52,7 @@ from scipy.signal import lfilter
 from scipy.stats import chi2
 
 from mdfpyomo.loopid.reader import LoopLog
+from mdfpyomo.stiction import law
 
 #: Default detection threshold of the score (docs/stiction-id.md).
 THRESHOLD = 5.0
@@ -163,14 +164,14 @@ def op_span(op: np.ndarray) -> tuple[float, float]:
 def stick_slip(u: np.ndarray, f_s: float, x0: float) -> np.ndarray:
     """Model (1) played over the commands ``u`` from position ``x0`` (OP units).
 
-    The exact model as the plant's (mdfpyomo.plant is not imported here, layering);
-    the strict ``>`` keeps a command exactly f_s away stuck, as the plant does.
+    Each step is :func:`mdfpyomo.stiction.law.stick_slip`, the law the
+    plant and the controllers share (its strict ``>`` keeps a command
+    exactly f_s away stuck).  OP is already within its span: no clipping.
     """
     x = np.empty_like(u)
     pos = x0
     for k, uk in enumerate(u):
-        if abs(uk - pos) > f_s:
-            pos = uk
+        pos = law.stick_slip(uk, pos, f_s)
         x[k] = pos
     return x
 

@@ -28,6 +28,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from mdfpyomo.stiction import law
+
 #: Process kinds.
 KINDS = ("fopdt", "integrating")
 
@@ -123,8 +125,7 @@ def simulate_loop(loop: SyntheticLoop) -> pd.DataFrame:
         e = sp[k] - ym
         u = float(np.clip(u + kc * (e - e_prev) + kc * ts / ti * e, 0.0, 100.0))
         e_prev = e
-        if abs(u - x) > loop.f_s:      # model (1); f_s = 0: the valve follows OP
-            x = u
+        x = law.stick_slip(u, x, loop.f_s)  # model (1); f_s = 0: the valve follows OP
         op[k], pv[k], pos[k] = u, ym, x
         x_hist.append(x)
         xd = x_hist[-1 - d]
