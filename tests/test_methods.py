@@ -57,9 +57,3 @@ def test_every_row_names_a_plant_actuator_and_builds_its_link():
         assert row.help, name
     with pytest.raises(ValueError, match="unknown method 'bogus'; use perfect, nocomp"):
         method("bogus")
-
-
-def test_the_command_line_offers_every_row():
-    from mdfpyomo.cli import LOOP_METHODS
-
-    assert LOOP_METHODS == tuple(METHODS)

@@ -70,8 +70,6 @@ from mdfpyomo.model.initialization import apply_values
 from mdfpyomo.model.steady_state import build_steady_state, solve_steady_state, steady_values
 from mdfpyomo.parameters import Parameters, with_overrides
 
-#: Parameters the MHE estimates and the NMPC takes as given.
-ESTIMATED = ("X0", "gamma1", "K_f", "K_T")
 #: Numbers held over the horizon and in the steady state: the measured
 #: disturbances, X0 and the MHE's disturbance model (X_bias, 0 without one).
 HELD = DISTURBANCES + ESTIMATED_DISTURBANCES
