@@ -271,6 +271,10 @@ def test_mip_study_caps_slow_variants_and_tables_the_mip_rows(tmp_path):
     assert specs["mip-mindtpy"]["duration"] == 360.0
     assert specs["miqp-gurobi"]["loop_method"] == "mip"
     assert specs["miqp-gurobi"]["mip"] == {"solver": "gurobi", "formulation": "miqp"}
+    # mip-noise: the same runs on the noise test, five noise seeds by default
+    noise = run_specs("mip-noise", None, None, "p.toml", comp)
+    assert {s["scenario"] for s in noise} == {"noise"} and {s["seed"] for s in noise} == set(range(5))
+    assert {s["method"] for s in noise} == set(specs)
     # a cap never lengthens an asked duration
     assert {s["method"]: s["duration"] for s in run_specs("mip", None, 20.0, "p.toml", comp)
             }["tanh-model"] == 20.0

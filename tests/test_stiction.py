@@ -91,7 +91,7 @@ def test_deadband_block_matches_the_formula_and_evaluates_far_out():
 
 def test_chi_update_on_stuck_and_moving_samples():
     """(20)-(21): K 0.8, tau 100, f_s 0.5; the flap at rest at 10 %, decisions scripted."""
-    cfg = WindupConfig()
+    cfg = WindupConfig(K=0.8)
     u0, chi0 = 10.0, 10.0
     sent, pos = [], []
     for u in (10.3, 10.3, 10.3, 12.0):
@@ -121,7 +121,7 @@ def test_mpc_windup_block_units_and_first_move_only():
     m.flaps = pyo.Set(initialize=["a_c"])
     m.moves = pyo.RangeSet(0, 2)
     m.u = pyo.Var(m.flaps, m.moves, initialize=20.0, units=pyo.units.percent)
-    cfg = WindupConfig()
+    cfg = WindupConfig(K=0.8)
     build_mpc_windup(m, m.flaps, m.moves, m.u, F_S, cfg)
     m.u0["a_c"].set_value(10.3)
     m.chi0["a_c"].set_value(10.0)
@@ -152,9 +152,30 @@ def test_external_windup_on_a_stuck_flap_resets_when_it_moves():
     assert comp(10.3) == 10.3
 
 
+@pytest.mark.parametrize("K, moves", [(0.8, False), (1.0, True)])
+def test_windup_gain_below_one_leaves_a_dead_zone(K, moves):
+    """A command held 0.08 % off a stuck flap (f_s 0.5): (18) and (20)-(21) with K < 1
+    converge to a residual 0.08 / (1 - K) = 0.4 < f_s and never move it; K = 1
+    integrates the residual and moves the flap within f_s / 0.08 samples."""
+    flap = Sticky(ActuatorParameters(f_s=0.5, S=1.0, J=0.5, a_min=5.0, a_max=100.0))
+    flap.reset(10.0)
+    ext = ExternalWindup(WindupConfig(K=K))
+    cfg = WindupConfig(K=K)
+    u0, chi0, chi_moved = 10.0, 10.0, False
+    for _ in range(30):
+        ext.observe(flap(ext(10.08)))
+        chi = chi_value(10.08, u0, chi0, F_S, cfg)
+        u0, chi0 = windup_update(chi, chi0, F_S, cfg)
+        chi_moved |= abs(chi0 - 10.0) > 0.1
+    assert (flap.position != 10.0) == moves
+    assert chi_moved == moves
+    if not moves:
+        assert ext.memory == pytest.approx(0.08 / (1 - K), abs=1e-3)
+
+
 def test_settings_from_toml_and_set(tmp_path):
     c = load_compensation()
-    assert (c.windup.K, c.deadband.mu, c.deadband.tau1, c.deadband.tau2) == (0.8, 0.02, 2000, 100)
+    assert (c.windup.K, c.deadband.mu, c.deadband.tau1, c.deadband.tau2) == (1.0, 0.02, 2000, 100)
     assert c.deadband.origin == "position"
     c = load_compensation(overrides={"K": "0.5", "eps": "0.01", "origin": "command"})
     assert c.windup.K == 0.5 and c.deadband.eps == 0.01 and c.deadband.origin == "command"

@@ -74,7 +74,7 @@ DISTURBANCE_MODELS = ("paper", "bias")
 #: "Robustness") and the paper's set (X0, gamma1, K_f, K_T), for comparison.
 ESTIMATORS = {
     "offset-free": {},
-    "paper": {"disturbance": "paper",
+    "paper": {"disturbance": "paper", "sigma_T_t": 0.5,
               "sigma_theta": (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003))},
 }
 
@@ -108,9 +108,9 @@ class MHEConfig:
 
     N: int = 24
     sigma_y: tuple = tuple(MEASUREMENT_NOISE_STD.items())
-    sigma_T_t: float = 0.5
+    sigma_T_t: float = 0.4
     sigma_X_f: float = 0.2
-    sigma_theta: tuple = (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003), ("tau", 0.5))
+    sigma_theta: tuple = (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003), ("tau", 1.0))
     sigma_X0: float = 0.1
     sigma_dX0: float = 0.2
     max_cpu_time: float = 4.0

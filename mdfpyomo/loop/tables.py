@@ -15,6 +15,8 @@ methods, tanh-model and the MIP NMPC with each solver
 (:data:`MIP_VARIANTS`, docs/mip.md); a variant too slow for the whole
 1800 s runs a stated shorter version, and the table's ``ISE over the
 first N s`` compares every run over the shortest one's window.
+``mip-noise``: the same runs on the noise test, over ``seeds`` noise seeds
+(default 5).
 
 The runs are independent tasks of :func:`run_one`: on a
 ``dask.distributed`` LocalCluster of ``workers`` single-threaded processes
@@ -125,6 +127,9 @@ TABLES = {
     "mip": TableSpec("steps", tuple(MIP_VARIANTS),
                      "MIP against the smooth methods: performance under step-type disturbances",
                      variants=MIP_VARIANTS, rows=MIP_ROWS),
+    "mip-noise": TableSpec("noise", tuple(MIP_VARIANTS),
+                           "MIP against the smooth methods: performance under process noise",
+                           seeds=5, variants=MIP_VARIANTS, rows=MIP_ROWS),
 }
 
 

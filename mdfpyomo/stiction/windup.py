@@ -52,13 +52,17 @@ class WindupConfig:
 
     Attributes
     ----------
-    K : gain of the compensator, 0 < K <= 1 (the paper's 0.8).
+    K : gain of the compensator, 0 < K <= 1.  The default 1 makes (18) and
+        (20) integrate the stuck residual, so any command that stays off a
+        stuck flap eventually moves it; with K < 1 the memory is leaky and a
+        held command less than f_s (1 - K) off the flap never moves it (0.1 %
+        at the paper's 0.8; docs/compensation.md, "The gain K").
     tau : sharpness of eta in (19) and (21), 1/% (the paper leaves it open;
         100 puts the edge of the band within +-0.03 % of f_s).
     reset_tol : |u_c - u_a| below which (18) resets its memory, %.
     """
 
-    K: float = 0.8
+    K: float = 1.0
     tau: float = 100.0
     reset_tol: float = 1e-9
 
