@@ -232,7 +232,9 @@ def test_miqp_closed_loop_predicts_the_sticky_plant():
     obj, smooth = ts["mip_objective"].to_numpy(), ts["mip_smooth_objective"].to_numpy()
     assert np.isfinite(obj).all() and np.isfinite(smooth).all()
     assert (obj <= smooth + 1e-6 + 1e-6 * np.abs(smooth)).all()
-    assert set(ts["mip_candidate"]) <= {"smooth", "stuck", "shifted"}
+    assert set(ts["mip_candidate"]) <= {"smooth", "stuck", "shifted", "relaxation"}
+    # the continuous relaxation's pattern is a candidate at every step
+    assert np.isfinite(ts["mip_relaxation_objective"].to_numpy()).all()
     mip = r.metrics["mip"]
     assert mip["steps_worse_than_smooth"] == 0
     assert mip["formulation"] == "miqp" and mip["solver"] == "gurobi" and mip["steps"] == 3

@@ -32,7 +32,9 @@ position u_a(H_c) from sample H_c on) and the steady-state input u_s::
 Each step has ``MIQPConfig.time_limit`` s.  After the linearisation, the
 candidates of :mod:`mdfpyomo.control.mip_candidates` (the smooth (17) plan
 from this controller's own kept NLP, every flap stuck, the previous plan
-shifted) are each solved as the MIQP with its binaries fixed (a convex QP);
+shifted, and the commands of the MIQP's continuous relaxation, the binaries
+relaxed to [0, 1]) are each played through model (1) and solved as the
+MIQP with its binaries fixed (a convex QP);
 the best is the solver's start and is applied unless the solver returns a
 lower objective.  The solver gets what is left of the step, less
 ``reserve_s``, and stops at the relative gap ``rel_gap``.  Without any
@@ -260,8 +262,8 @@ class MIQPNMPC(NMPC):
             self._last_plan = keep  # the MIQP's fallback plan, not (17)'s
 
     def _candidates(self, q, positions: dict, smooth: NMPCResult, u_prev: dict) -> Outcome:
-        """The candidates of :mod:`~mdfpyomo.control.mip_candidates` (no relaxation), each
-        solved as the MIQP with its binaries fixed (a convex QP)."""
+        """The candidates of :mod:`~mdfpyomo.control.mip_candidates`, each solved as the
+        MIQP with its binaries fixed (a convex QP)."""
         H_c, cfg = self.cfg.H_c, self.cfg
         pos = np.array([positions[i] for i in FLAPS])
         plans = {"stuck": np.tile(pos, (H_c + 1, 1))}
@@ -273,6 +275,9 @@ class MIQPNMPC(NMPC):
         ys = [getattr(q.stick, d)[i, k].binary_indicator_var for d in DISJUNCTS
               for i in FLAPS for k in range(H_c + 1)]
         opts = self.mip.scip if self.mip.solver == "scip" else None
+        relaxed = self._relaxation(q, ys, opts)
+        if relaxed is not None:
+            plans["relaxation"] = relaxed
 
         def solve(pattern):
             for j, i in enumerate(FLAPS):
@@ -294,6 +299,25 @@ class MIQPNMPC(NMPC):
             return (obj, _snapshot(q)) if found else (math.nan, None)
 
         return choose(plans, pos, self.stick, solve)
+
+    def _relaxation(self, q, ys, opts) -> np.ndarray | None:
+        """The commands (H_c + 1, 2), u_s last, of the MIQP with its binaries ``ys``
+        relaxed to [0, 1] (a convex QP), %; None if the solve fails."""
+        H_c = self.cfg.H_c
+        for y in ys:
+            y.domain = pyo.UnitInterval
+        try:
+            _, _, _, found = solve_miqp(q, self.mip.solver, self.candidate_s, opts)
+        except Exception as exc:  # as a failed candidate, not a crash
+            log.info("relaxed MIQP failed: %s", exc)
+            found = False
+        finally:
+            for y in ys:
+                y.domain = pyo.Binary
+        if not found:
+            return None
+        return np.array([[(q.u[i, k] if k < H_c else q.u_s[i]).value for i in FLAPS]
+                         for k in range(H_c + 1)], dtype=float)
 
     def _miqp(self, p: CondensedMIQP):
         """The MIQP with the numbers of ``p``: built the first time, then updated."""
