@@ -380,8 +380,8 @@ def _add_study(sub) -> None:
                                    "through dask.distributed and write table.csv, table.md "
                                    "(beside the paper's values), figure.png and one folder "
                                    "per run (docs/compensation.md).")
-    p.add_argument("table", choices=("table1", "table2", "table2-paper", "mip", "mip-noise",
-                                             "robustness"),
+    p.add_argument("table",
+                   choices=("table1", "table2", "table2-paper", "mip", "mip-noise", "robustness"),
                    help="table1: step test, 5 methods; table2: noise test, 4 methods x seeds; "
                         "table2-paper: the same with only the paper's noise processes "
                         "(sensors, T_hot, X before the cyclones); "
@@ -399,9 +399,9 @@ def _add_study(sub) -> None:
                         "'gamma1 -10%%', 'gamma1 +10%%', 'K_T -5%%', 'K_T +5%%', joint-slow, "
                         "joint-fast, nominal)")
     p.add_argument("--seeds", type=int, default=None, metavar="N",
-                   help="seeds 0..N-1: of table2 and mip-noise the noise (default 5); of table1 and mip "
-                        "the step times, seed 0 the paper's test and N >= 1 moved step "
-                        "times (default 1: the paper's test alone)")
+                   help="seeds 0..N-1: of table2 and mip-noise the noise (default 5); of "
+                        "table1 and mip the step times, seed 0 the paper's test and N >= 1 "
+                        "moved step times (default 1: the paper's test alone)")
     p.add_argument("--duration", type=number, default=None, metavar="S",
                    help="simulated time per run, s (default: the scenario's 1800 s)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
