@@ -42,15 +42,15 @@ def test_mpc_windup_loop_sends_chi_and_its_model_tracks_the_flap():
         u, cmd, pos = (ts[c].to_numpy() for c in (f"u_{flap}", f"{flap}_cmd", f"{flap}_pos"))
         # at rest at the start: u_0 = chi_0, so the first command is the decision
         assert cmd[0] == u[0]
-        # replay (20)-(21) from there; chi_0 after the first sample is the
-        # flap's position up to the tails of tanh (e^-2 tau * distance to the edge)
+        # replay (20)-(21) from there: the commands are chi to round-off, and
+        # chi_0, model (1) of the controller's band, is the plant's flap (its
+        # band is the same 0.5 %)
         u0, chi0 = cmd[0], pos[0]
         for k in range(1, len(ts)):
             chi = chi_value(u[k], u0, chi0, F_S, cfg)
             assert cmd[k] == pytest.approx(chi, abs=1e-4)
-            u0, chi0 = windup_update(chi, chi0, F_S, cfg)
-            # model (2) with tau 100 follows model (1) away from the band's edge
-            assert chi0 == pytest.approx(pos[k], abs=0.02)
+            u0, chi0 = windup_update(cmd[k], chi0, F_S, cfg)
+            assert chi0 == pytest.approx(pos[k], abs=1e-9)
 
 
 def test_db_penalty_loop_runs_without_a_compensator():

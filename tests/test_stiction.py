@@ -102,14 +102,12 @@ def test_chi_update_on_stuck_and_moving_samples():
     # 1: no memory, chi = u; a move of 0.3 sticks: chi_0 stays 10
     assert sent[0] == pytest.approx(10.3, abs=1e-12)
     assert pos[0] == pytest.approx(10.0, abs=1e-6)
-    # 2: eta(0.3) ~ 1, chi = 10.3 + 0.8 * 0.3 = 10.54; 0.54 > f_s moves:
-    #    chi_0 = 10.54 - 0.54 (1 - tanh 4)/2 (eta' of the move, 3.4e-4)
+    # 2: eta(0.3) ~ 1, chi = 10.3 + 0.8 * 0.3 = 10.54; 0.54 > f_s moves: chi_0 = chi
     assert sent[1] == pytest.approx(10.54, abs=1e-9)
-    eta_move = 0.5 * (math.tanh(104.0) + math.tanh(-4.0))
-    assert pos[1] == pytest.approx(10.54 - 0.54 * eta_move, rel=1e-12)
-    # 3: the flap reached chi: nothing left to compensate, chi ~ u; 10.3
+    assert pos[1] == sent[1]
+    # 3: the flap reached chi: nothing left to compensate, chi = u; 10.3
     #    is 0.24 below the flap: it sticks
-    assert sent[2] == pytest.approx(10.3, abs=1e-3)
+    assert sent[2] == pytest.approx(10.3, abs=1e-9)
     assert pos[2] == pytest.approx(pos[1], abs=1e-9)
     # 4: memory -0.24 * 0.8 lowers the big move; it moves (chi_0 = chi)
     assert sent[3] == pytest.approx(12.0 + 0.8 * (sent[2] - pos[2]), abs=1e-9)

@@ -26,12 +26,18 @@ Vars with equal bounds, eta computed by :func:`mdfpyomo.stiction.smoothing.eta`.
 chi the command just sent::
 
     u_0   <- chi
-    chi_0 <- eta' chi_0 + (1 - eta') chi,  eta' = eta(chi - chi_0)   (21)
+    chi_0 <- chi if |chi - chi_0| > f_s, else chi_0                  (21)
 
-The printed (21), chi_0 = (1 - eta) chi, drops the eta chi_0 term of the
-stiction model (2) it mirrors; read literally it makes u_0 - chi_0 swing
-between ~chi and 0 from one execution to the next and the compensation
-never acts (docs/compensation.md).  The moves after the first (k >= 1)
+i.e. model (1) (:func:`mdfpyomo.stiction.law.stick_slip`).  The printed
+(21), chi_0 = (1 - eta) chi, drops the eta chi_0 term of the stiction
+model (2) it mirrors; read literally it makes u_0 - chi_0 swing between ~chi
+and 0 from one execution to the next and the compensation never acts
+(docs/compensation.md).  Since chi_0 is a number, the update needs no
+smoothing: with the smooth model (2) instead, chi_0 = eta' chi_0 +
+(1 - eta') chi, a command within ~0.03 % of the band's edge (where an
+integrating windup, K = 1, lands often) moved the model's flap part of the
+way while the real one stayed, and the next compensation was sized from a
+position the flap never had.  The moves after the first (k >= 1)
 reach the plant as planned (chi = u): the remark after (21), the MPC knows
 the compensator, not that later moves may stick.
 """
@@ -43,6 +49,7 @@ from dataclasses import dataclass
 import pyomo.environ as pyo
 from pyomo.environ import units as un
 
+from mdfpyomo.stiction.law import stick_slip
 from mdfpyomo.stiction.smoothing import eta
 
 
@@ -109,9 +116,12 @@ def chi_value(u: float, u0: float, chi0: float, f_s: float, cfg: WindupConfig) -
 
 
 def windup_update(chi: float, chi0: float, f_s: float, cfg: WindupConfig) -> tuple[float, float]:
-    """The update rules (21) after sending ``chi``: returns the new ``(u_0, chi_0)``, %."""
-    e = float(eta(chi - chi0, f_s, cfg.tau))
-    return chi, e * chi0 + (1.0 - e) * chi
+    """The update rules (21) after sending ``chi``: returns the new ``(u_0, chi_0)``, %.
+
+    chi_0 follows model (1) (module docstring); ``cfg`` is unused, kept so that
+    the update takes the same arguments as :func:`chi_value`.
+    """
+    return chi, stick_slip(chi, chi0, f_s)
 
 
 class ExternalWindup:
