@@ -64,7 +64,7 @@ class WindupConfig:
         stuck flap eventually moves it; with K < 1 the memory is leaky and a
         held command less than f_s (1 - K) off the flap never moves it (0.1 %
         at the paper's 0.8; docs/compensation.md, "The gain K").
-    tau : sharpness of eta in (19) and (21), 1/% (the paper leaves it open;
+    tau : sharpness of eta in (19), 1/% (the paper leaves it open;
         100 puts the edge of the band within +-0.03 % of f_s).
     reset_tol : |u_c - u_a| below which (18) resets its memory, %.
     """
