@@ -257,6 +257,18 @@ def test_gurobi_and_scip_give_the_same_first_move_on_a_recorded_problem(rest):
         assert moves["gurobi"][i] == pytest.approx(moves["scip"][i], abs=1e-3)
 
 
+def test_mip_noise_study_runs_the_mip_methods_on_the_noise_test():
+    from mdfpyomo.loop.tables import run_specs
+    from mdfpyomo.stiction.settings import load_compensation
+
+    comp = load_compensation()
+    steps = {s["method"] for s in run_specs("mip", None, None, "p.toml", comp)}
+    noise = run_specs("mip-noise", None, None, "p.toml", comp)
+    assert {s["scenario"] for s in noise} == {"noise"}
+    assert {s["seed"] for s in noise} == set(range(5))  # five noise seeds by default
+    assert {s["method"] for s in noise} == steps
+
+
 @pytest.mark.slow  # ~80 s: two short loops through the study runner
 def test_mip_study_caps_slow_variants_and_tables_the_mip_rows(tmp_path):
     import pandas as pd
@@ -273,10 +285,10 @@ def test_mip_study_caps_slow_variants_and_tables_the_mip_rows(tmp_path):
     assert specs["mip-mindtpy"]["duration"] == 360.0
     assert specs["miqp-gurobi"]["loop_method"] == "mip"
     assert specs["miqp-gurobi"]["mip"] == {"solver": "gurobi", "formulation": "miqp"}
-    # mip-noise: the same runs on the noise test, five noise seeds by default
-    noise = run_specs("mip-noise", None, None, "p.toml", comp)
-    assert {s["scenario"] for s in noise} == {"noise"} and {s["seed"] for s in noise} == set(range(5))
-    assert {s["method"] for s in noise} == set(specs)
+    # mip-noise (its runs: test_mip_noise_study_runs_the_mip_methods_on_the_noise_test)
+    run_table("mip-noise", tmp_path / "noise", nominal_path(), comp, seeds=1, duration=10.0,
+              workers=0, methods=("perfect",), progress=lambda line: None)
+    assert "process noise" in (tmp_path / "noise" / "table.md").read_text()
     # a cap never lengthens an asked duration
     assert {s["method"]: s["duration"] for s in run_specs("mip", None, 20.0, "p.toml", comp)
             }["tanh-model"] == 20.0

@@ -77,6 +77,7 @@ PAPER = {
         "moves_a_f": [103, 10, 27, 15],
     },
     "mip": {},
+    "mip-noise": {},
 }
 PAPER["table2-paper"] = PAPER["table2"]
 
