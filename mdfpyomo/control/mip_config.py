@@ -6,13 +6,14 @@ controller has its own configuration, which :meth:`MIPConfig.minlp` and
 :meth:`MIPConfig.miqp` make from it: :class:`MINLPConfig` (the collocated
 MINLP, :mod:`mdfpyomo.control.mip_nmpc`) and :class:`MIQPConfig` (the
 linearised MIQP, :mod:`mdfpyomo.control.miqp_nmpc`).  :class:`MIPResult` is one execution of
-either, with its time series columns; :func:`mip_summary` counts a run's.
+either, with its time series columns; :func:`mip_summary` counts a run's;
+:func:`solve_mip` runs one of Pyomo's contrib solvers on either problem.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -89,18 +90,15 @@ class MIPConfig:
 
     def minlp(self):
         """The :class:`MINLPConfig` of these settings."""
-        return MINLPConfig(solver=self.solver, time_limit=self.time_limit,
-                           min_solver_s=self.min_solver_s, pattern_nlp=self.pattern_nlp,
-                           transformation=self.transformation, scip=self.scip,
-                           mindtpy=self.mindtpy)
+        return self._part(MINLPConfig)
 
     def miqp(self):
         """The :class:`MIQPConfig` of these settings."""
-        return MIQPConfig(solver=self.solver, time_limit=self.time_limit,
-                          min_solver_s=self.min_solver_s, reserve_s=self.reserve_s,
-                          record=self.record, miqp_form=self.miqp_form, rel_gap=self.rel_gap,
-                          pattern_nlp=self.pattern_nlp, keep_model=self.keep_model,
-                          transformation=self.transformation, scip=self.scip)
+        return self._part(MIQPConfig)
+
+    def _part(self, cls):
+        """``cls`` with the fields it shares with these settings."""
+        return cls(**{f.name: getattr(self, f.name) for f in fields(cls)})
 
 
 def check_miqp(miqp_form: str, rel_gap: float) -> None:
@@ -194,6 +192,33 @@ class MIQPConfig:
                              f"{', '.join(FORMULATION_SOLVERS['miqp'])}")
         check_miqp(self.miqp_form, self.rel_gap)
         check_common(self.time_limit, self.transformation)
+
+
+def solve_mip(opt, model, time_limit: float, options: dict, start: bool, **extra):
+    """Solve ``model`` with ``opt``, one of Pyomo's contrib solvers; loads the incumbent if any.
+
+    ``options`` are the solver's own, ``start`` passes the model's values of
+    the discrete variables as a start, ``extra`` goes to ``opt.solve`` (e.g.
+    ``rel_gap``).
+
+    Returns
+    -------
+    (status, incumbent, bound, found): the termination condition's name,
+    the incumbent's objective (NaN without one), the best bound (-inf
+    without one), whether an incumbent was loaded.
+    """
+    from pyomo.contrib.solver.common.results import SolutionStatus
+
+    res = opt.solve(model, time_limit=time_limit, load_solutions=False,
+                    raise_exception_on_nonoptimal_result=False, solver_options=options,
+                    warmstart_discrete_vars=start, **extra)
+    found = res.solution_status in (SolutionStatus.optimal, SolutionStatus.feasible)
+    if found:
+        res.solution_loader.load_vars()
+    incumbent = (float(res.incumbent_objective)
+                 if found and res.incumbent_objective is not None else math.nan)
+    bound = float(res.objective_bound) if res.objective_bound is not None else -math.inf
+    return res.termination_condition.name, incumbent, bound, found
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,6 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
 
 import numpy as np
 import pyomo.environ as pyo
@@ -70,7 +69,7 @@ from mdfpyomo.control.links import FlapLink, StickSlip
 from mdfpyomo.control.mip_candidates import Outcome, choose
 from mdfpyomo.control.mip_config import (FALLBACKS, FORMULATION_SOLVERS, FORMULATIONS,  # noqa: F401
                                          MIP_SOLVERS, MINLPConfig, MIPConfig, MIPResult,
-                                         mip_summary, relative_gap, smooth_check)
+                                         mip_summary, relative_gap, smooth_check, solve_mip)
 from mdfpyomo.control.nmpc import FLAPS, NMPC, NMPCConfig, NMPCResult, no_target
 from mdfpyomo.control.scip import Scip, atan_as_variables
 from mdfpyomo.kept_nlp import KeptNLP, SolveStats
@@ -248,19 +247,8 @@ class MIPNMPC(NMPC):
         return "candidates", math.nan, -math.inf, False
 
     def _solve_scip(self, time_limit: float, start: bool):
-        from pyomo.contrib.solver.common.results import SolutionStatus
-
-        opt = Scip()
-        res = opt.solve(self.m, time_limit=time_limit, load_solutions=False,
-                        raise_exception_on_nonoptimal_result=False,
-                        warmstart_discrete_vars=start,
-                        solver_options={"display/verblevel": 0, **self.mip.scip})
-        found = res.solution_status in (SolutionStatus.optimal, SolutionStatus.feasible)
-        if found:
-            res.solution_loader.load_vars()
-        incumbent = res.incumbent_objective if res.incumbent_objective is not None else math.nan
-        bound = res.objective_bound if res.objective_bound is not None else -math.inf
-        return res.termination_condition.name, incumbent, bound, found
+        return solve_mip(Scip(), self.m, time_limit, {"display/verblevel": 0, **self.mip.scip},
+                         start)
 
     def _solve_mindtpy(self, time_limit: float, start: bool):
         opts = {"strategy": "OA", "mip_solver": "appsi_highs", "nlp_solver": "cyipopt",

@@ -22,7 +22,6 @@ runs Gurobi or SCIP, :func:`set_start` writes a plan played through model
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +30,7 @@ import pyomo.environ as pyo
 from pyomo.environ import units as u
 
 from mdfpyomo.control.links import FLAPS
+from mdfpyomo.control.mip_config import solve_mip
 from mdfpyomo.control.scip import Scip
 from mdfpyomo.stiction.mip import DISJUNCTS, StickSlipConfig, build_stick_slip, play_plan, transform
 
@@ -287,7 +287,6 @@ def solve_miqp(q, solver: str, time_limit: float, options: dict | None = None,
     without one), whether an incumbent was loaded.
     """
     from pyomo.contrib.solver.common.factory import SolverFactory
-    from pyomo.contrib.solver.common.results import SolutionStatus
 
     if solver not in MIQP_SOLVERS:
         raise ValueError(f"unknown MIQP solver {solver!r}; use {', '.join(MIQP_SOLVERS)}")
@@ -301,17 +300,8 @@ def solve_miqp(q, solver: str, time_limit: float, options: dict | None = None,
         # 1.73 s (automatic) and > 30 s (QCP relaxations) on a recorded problem
         opts.setdefault("MIQCPMethod", 1)
     opt = Scip() if solver == "scip" else SolverFactory(MIQP_SOLVERS[solver])
-    res = opt.solve(
-        q, time_limit=max(time_limit, 1e-3), load_solutions=False,
-        raise_exception_on_nonoptimal_result=False, solver_options=opts,
-        warmstart_discrete_vars=start, **({} if rel_gap is None else {"rel_gap": rel_gap}))
-    found = res.solution_status in (SolutionStatus.optimal, SolutionStatus.feasible)
-    if found:
-        res.solution_loader.load_vars()
-    incumbent = (float(res.incumbent_objective)
-                 if found and res.incumbent_objective is not None else math.nan)
-    bound = float(res.objective_bound) if res.objective_bound is not None else -math.inf
-    return res.termination_condition.name, incumbent, bound, found
+    return solve_mip(opt, q, max(time_limit, 1e-3), opts, start,
+                     **({} if rel_gap is None else {"rel_gap": rel_gap}))
 
 
 def set_start(q, commands: np.ndarray, u_s: np.ndarray, stick: StickSlipConfig) -> None:

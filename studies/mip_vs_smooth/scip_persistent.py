@@ -13,12 +13,11 @@ better than the best candidate (or the error that stopped a way).  Run:
 from __future__ import annotations
 
 import argparse
-import math
 import time
 
-from pyomo.contrib.solver.common.results import SolutionStatus
 from pyomo.contrib.solver.solvers.scip.scip_persistent import ScipPersistent
 
+from mdfpyomo.control.mip_config import solve_mip
 from mdfpyomo.control.mip_nmpc import MINLPConfig, MIPNMPC
 from mdfpyomo.control.scip import Scip
 from mdfpyomo.loop.model_plant import ModelPlant
@@ -50,16 +49,7 @@ def main(argv=None) -> int:
             opt = PersistentScip()
 
             def solve_scip(time_limit, start, ctl=ctl, opt=opt):
-                res = opt.solve(ctl.m, time_limit=time_limit, load_solutions=False,
-                                raise_exception_on_nonoptimal_result=False,
-                                warmstart_discrete_vars=start,
-                                solver_options={"display/verblevel": 0})
-                found = res.solution_status in (SolutionStatus.optimal, SolutionStatus.feasible)
-                if found:
-                    res.solution_loader.load_vars()
-                inc = res.incumbent_objective if res.incumbent_objective is not None else math.nan
-                bound = res.objective_bound if res.objective_bound is not None else -math.inf
-                return res.termination_condition.name, inc, bound, found
+                return solve_mip(opt, ctl.m, time_limit, {"display/verblevel": 0}, start)
             ctl._solve_scip = solve_scip
         u_prev = dict(pos)
         for k in range(args.steps):
