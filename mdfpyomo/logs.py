@@ -52,6 +52,9 @@ LOG_COLUMNS: dict[str, str] = {
     "X_f": "%",
 }
 
+#: The position column of each flap's command column.
+POSITION_OF = {"a_c_cmd": "a_c_pos", "a_f_cmd": "a_f_pos"}
+
 #: Sampling period of every log, s.
 SAMPLE_TIME = 5.0
 
@@ -174,6 +177,9 @@ class LogInfo:
     n_filled : number of rows that had at least one filled value.
     filled_outputs : per measured output, the row indices whose value was
         filled; an estimator should not fit these (they were never measured).
+    positions_missing : position columns the file lacked (only with
+        ``read_log(..., positions="optional")``); they hold a copy of the
+        command until :mod:`mdfpyomo.estimation.positions` replaces them.
     """
 
     path: str
@@ -182,11 +188,13 @@ class LogInfo:
     filled: dict
     n_filled: int
     filled_outputs: dict
+    positions_missing: tuple = ()
 
     def as_dict(self) -> dict:
         """JSON-friendly summary (without the row lists)."""
         return {"path": self.path, "n_samples": self.n_samples, "t0": self.t0,
-                "filled": dict(self.filled), "n_filled": self.n_filled}
+                "filled": dict(self.filled), "n_filled": self.n_filled,
+                "positions_missing": list(self.positions_missing)}
 
 
 def _row(i: int) -> str:
@@ -411,8 +419,8 @@ def unmoved_flaps(df: pd.DataFrame, band: float = FLAP_MOVE_BAND) -> list[str]:
 
 def read_log(path: str | Path, fill_gaps: float | None = None,
              min_samples: int = 12,
-             ranges: dict[str, tuple[float, float]] | None = None
-             ) -> tuple[pd.DataFrame, LogInfo]:
+             ranges: dict[str, tuple[float, float]] | None = None,
+             positions: str = "required") -> tuple[pd.DataFrame, LogInfo]:
     """Read and validate a plant log.
 
     Parameters
@@ -427,6 +435,10 @@ def read_log(path: str | Path, fill_gaps: float | None = None,
     min_samples : fewest rows a usable log has.
     ranges : plausible ranges that replace those of
         :data:`PLAUSIBLE_RANGES` for the columns named (schema units).
+    positions : ``required`` (a missing ``a_c_pos`` / ``a_f_pos`` is an
+        error) or ``optional``: a missing one is filled with a copy of its
+        command and named in ``LogInfo.positions_missing`` (``mdfpyomo fit``
+        then identifies the positions, :mod:`mdfpyomo.estimation.positions`).
 
     Returns
     -------
@@ -460,6 +472,15 @@ def read_log(path: str | Path, fill_gaps: float | None = None,
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else "empty file"
         raise LogError(f"{path}: not a readable CSV file ({first})") from None
     raw.columns = [str(c).strip() for c in raw.columns]
+    if positions not in ("required", "optional"):
+        raise ValueError(f"positions must be 'required' or 'optional', got {positions!r}")
+    missing = ()
+    if positions == "optional":
+        missing = tuple(p for c, p in POSITION_OF.items()
+                        if p not in raw.columns and c in raw.columns)
+        for cmd, pos in POSITION_OF.items():
+            if pos in missing:
+                raw[pos] = raw[cmd]
     _check_columns(raw, path)
     df = _to_numeric(raw, path)
     if len(df) < 1:
@@ -473,5 +494,6 @@ def read_log(path: str | Path, fill_gaps: float | None = None,
     _check_order(df, path)
     cols = list(LOG_COLUMNS) + [c for c in df.columns if c not in LOG_COLUMNS]
     info = LogInfo(path=str(path), n_samples=len(df), t0=float(df["time_s"].iloc[0]),
-                   filled=filled, n_filled=n_filled, filled_outputs=filled_rows)
+                   filled=filled, n_filled=n_filled, filled_outputs=filled_rows,
+                   positions_missing=missing)
     return df[cols].astype(float).reset_index(drop=True), info

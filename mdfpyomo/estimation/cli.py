@@ -196,7 +196,8 @@ def run(args) -> int:
         raise ParameterError("X0 segments estimate X0: they cannot go with --x0 nominal")
     params = load_parameters(args.base_params)
     ranges = dict(parse_range(text) for text in args.allow_range)
-    df, info = read_log(args.log, fill_gaps=args.fill_gaps, ranges=ranges)
+    df, info = read_log(args.log, fill_gaps=args.fill_gaps, ranges=ranges,
+                        positions="optional")
     warning = identifiability_warning(df, args.log, cfg.params, fixed)
     if warning:
         print(f"mdfpyomo: warning: {warning}", file=sys.stderr)

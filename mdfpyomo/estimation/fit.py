@@ -605,6 +605,17 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
     if n_fit < 12:
         raise ParameterError(f"--holdout {cfg.holdout:g} leaves only {n_fit} samples to fit")
 
+    positions = None
+    if info is not None and info.positions_missing:
+        from mdfpyomo.estimation.positions import fill_positions, identify_positions
+        from mdfpyomo.loopid.identify import THRESHOLD
+
+        try:
+            positions = identify_positions(df, n_fit, info.filled_outputs)
+        except ValueError as exc:
+            raise FitError(f"the log has no {' or '.join(info.positions_missing)} and they "
+                           f"cannot be identified: {exc}") from None
+        df = fill_positions(df, positions, info.positions_missing)
     guess = initial_guess(df.iloc[:n_fit], params)
     start = {p: guess[p] for p in ("K_f", "K_T") if p in cfg.params and p not in fixed}
     params0 = with_overrides(params, start)
@@ -707,7 +718,27 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
             if bound is not None and abs(var.value - bound) <= 1e-6 * max(1.0, abs(bound)):
                 warnings.append(f"{name} ended at its {side} bound {bound:g}: the log does not "
                                 "determine it (fix it with --fix)")
-    if "f_s" in cfg.params:
+    if positions is not None:
+        stiction = {"identified": positions.as_dict()}
+        lo = min(positions.f_s_lo, positions.bracket[0])
+        hi = max(positions.f_s_hi, positions.bracket[1])
+        values["f_s"] = positions.f_s if positions.sticky else 0.0
+        cov.std["f_s"] = None
+        cov.ci95["f_s"] = [lo, hi] if positions.sticky else [0.0, positions.f_s_hi]
+        missing = " and ".join(info.positions_missing)
+        if positions.sticky:
+            warnings.append(f"the log has no {missing}: they were identified from the commands "
+                            f"by model (1) with f_s = {positions.f_s:.3g} % (score "
+                            f"{positions.score:.3g}; 95 % interval {lo:.3g} .. {hi:.3g} %)")
+        else:
+            warnings.append(f"the log has no {missing}: no stiction found (score "
+                            f"{positions.score:.3g}, not above {THRESHOLD:g}), the "
+                            "positions were taken as the commands")
+        if positions.sticky and positions.bracket[1] > 2 * max(positions.bracket[0], 1e-9):
+            warnings.append(f"the flaps' moves bracket f_s only to {positions.bracket[0]:.3g} .. "
+                            f"{positions.bracket[1]:.3g} %: no command change fell between "
+                            "(small command moves would pin it down)")
+    elif "f_s" in cfg.params:
         stiction = estimate_stiction(df.iloc[:n_fit])
         seen = [s for s in stiction.values() if s["value"] is not None]
         if seen:

@@ -4,7 +4,7 @@
 
     mdfpyomo stiction PATH... [--out DIR] [--workers N | --scheduler ADDRESS]
                       [--write-params FILE.toml] [--threshold SCORE]
-                      [--process auto|fopdt|integrating] [--refine] [--quiet]
+                      [--process auto|fopdt|integrating] [--refine none|smooth|gdp] [--quiet]
 
 PATH: loop logs (the historian export or a plain CSV, :mod:`mdfpyomo.loopid.reader`)
 or folders of them.  Writes DIR/stiction.csv (``file, kind, score, sticky, f_s,
@@ -62,9 +62,10 @@ def add_parser(subparsers) -> None:
     p.add_argument("--process", choices=("auto", "fopdt", "integrating"), default="auto",
                    help="process model: auto (L loops integrating, F/P/PD/T FOPDT, else by "
                         "fit; default), fopdt or integrating")
-    p.add_argument("--refine", action="store_true",
-                   help="refine f_s in Pyomo with the smoothed model (2)-(3) and continuation "
-                        "(slower; docs/stiction-id.md)")
+    p.add_argument("--refine", choices=("none", "smooth", "gdp"), default="none",
+                   help="refine the grid's f_s in Pyomo: smooth = model (2)-(3) with "
+                        "continuation (Ipopt), gdp = the disjunctions of model (1) over a "
+                        "window (Gurobi); slower, docs/stiction-id.md (default none)")
     add_quiet(p)
     p.set_defaults(func=run)
 

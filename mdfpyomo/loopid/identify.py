@@ -35,7 +35,9 @@ is score > :data:`THRESHOLD` (docs/stiction-id.md: chosen on synthetic loops and
 development set).  The interval of f_s is the profile-likelihood interval
 {f_s : N ln(SSE(f_s) / SSE_min) <= chi2_1(level)} (Wilks, chi-square with one degree of
 freedom; N the samples fitted).  With ``refine`` the grid optimum is refined in
-Pyomo with the smoothed model (2)-(3) (:mod:`mdfpyomo.loopid.pyomo_fit`).
+Pyomo: ``smooth``, the smoothed model (2)-(3) as one NLP (:mod:`mdfpyomo.loopid.pyomo_fit`),
+or ``gdp``, the disjunctions of model (1) with f_s continuous as one MIQP over a window
+(:mod:`mdfpyomo.loopid.gdp_fit`).
 
 A PV that never changes while OP moves is a valve that never slipped
 (:func:`_never_moved`).
@@ -58,6 +60,8 @@ from mdfpyomo.stiction import law
 THRESHOLD = 5.0
 #: Kinds of process model.
 PROCESS_KINDS = ("fopdt", "integrating")
+#: Refinements of the grid's f_s (IdentConfig.refine).
+REFINEMENTS = ("none", "smooth", "gdp")
 
 
 @dataclass(frozen=True)
@@ -80,8 +84,9 @@ class IdentConfig:
     starts : x(-1) - u(0) in units of f_s.
     level : confidence level of the f_s interval.
     threshold : score above which a loop is sticky.
-    refine : refine f_s in Pyomo with the smoothed model (2)-(3) (off by default:
-        docs/stiction-id.md measures its cost and gain).
+    refine : ``none``, or refine f_s in Pyomo: ``smooth`` with the smoothed model
+        (2)-(3) and continuation, ``gdp`` with the disjunctions of model (1) and Gurobi
+        (off by default: docs/stiction-id.md measures their cost and gain).
     ar_pv : past PV values among the regressors (an ARX noise model on top of the
         AR(1) whitening).
     process : ``auto`` (by the tag's kind letter, L -> integrating, else by fit),
@@ -98,13 +103,15 @@ class IdentConfig:
     starts: tuple = (-1.0, -0.5, 0.0, 0.5, 1.0)
     level: float = 0.95
     threshold: float = THRESHOLD
-    refine: bool = False
+    refine: str = "none"
     ar_pv: int = 2
     process: str = "auto"
 
     def __post_init__(self):
         if self.process not in ("auto",) + PROCESS_KINDS:
             raise ValueError(f"unknown process {self.process!r}")
+        if self.refine not in REFINEMENTS:
+            raise ValueError(f"unknown refinement {self.refine!r}; use {', '.join(REFINEMENTS)}")
 
 
 @dataclass
@@ -328,7 +335,7 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     if kind == "by-fit":
         kind = select_process(u, y, log.ts, cfg)
     fitter = _Fitter(u, y, log.ts, kind, cfg)
-    prof = _profile(fitter, u, span, cfg)
+    prof = profile_fs(fitter, float(np.ptp(u)), span, cfg)
     sse0, p0 = prof[0.0]
     keys = sorted(prof)
     sse = np.array([prof[k][0] for k in keys])
@@ -337,16 +344,18 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     sse1, p1 = sse[ib], prof[keys[ib]][1]
     n = fitter.n
     score = 100.0 * math.log(sse0 / sse1) if sse1 > 0 else math.inf
-    lo, hi_i = _profile_interval(fs, sse, n, ib, cfg.level)
+    lo, hi_i = profile_interval(fs, sse, n, ib, cfg.level)
     res = Identification(
         process=kind, score=score, sticky=score > cfg.threshold,
         f_s=100 * fs[ib] / span, f_s_lo=100 * lo / span, f_s_hi=100 * hi_i / span,
         sse0=float(sse0), sse1=float(sse1), params=p1, profile=(100 * fs / span, sse),
         pv_sim=fitter.simulate(p1)[0], x_sim=fitter.simulate(p1)[1],
         pv_lin=fitter.simulate(p0)[0], span=span, n=n)
-    if cfg.refine and fs[ib] > 0:
-        from mdfpyomo.loopid.pyomo_fit import refine
-
+    if cfg.refine != "none" and fs[ib] > 0:
+        if cfg.refine == "smooth":
+            from mdfpyomo.loopid.pyomo_fit import refine
+        else:
+            from mdfpyomo.loopid.gdp_fit import refine
         refine(res, fitter, cfg)
     res.sticky = res.score > cfg.threshold
     res.wall_s = time.perf_counter() - t0
@@ -391,9 +400,23 @@ def _never_moved(log: LoopLog, u, span, cfg: IdentConfig, t0: float) -> Identifi
                f"slipped (f_s >= {f:.3g} % of span), or the PV is dead / the line closed"])
 
 
-def _profile(fitter: _Fitter, u: np.ndarray, span: float, cfg: IdentConfig) -> dict:
-    """f_s (OP units) -> (SSE, params): a geometric grid, then 11 points about its best."""
-    hi = max(cfg.fs_max_frac * np.ptp(u), 2 * cfg.fs_min * span / 100)
+def profile_fs(fitter, ptp: float, span: float, cfg: IdentConfig) -> dict:
+    """f_s -> (SSE, params): a geometric grid, then 11 points about its best.
+
+    Parameters
+    ----------
+    fitter : anything with ``best(f_s) -> (sse, params)``, the inner fit at one
+        band (for :func:`identify` the loop's process; for a dryer log the
+        mixing chamber, :mod:`mdfpyomo.estimation.positions`).
+    ptp : range of the commands, OP units; the grid ends at ``cfg.fs_max_frac`` of it.
+    span : OP span, OP units (``cfg.fs_min`` is in % of it).
+    cfg : grids.
+
+    Returns
+    -------
+    dict f_s (OP units, 0 included) -> what ``fitter.best`` returned.
+    """
+    hi = max(cfg.fs_max_frac * ptp, 2 * cfg.fs_min * span / 100)
     prof = {0.0: fitter.best(0.0)}
     for f in np.geomspace(cfg.fs_min * span / 100, hi, cfg.n_fs):
         prof[float(f)] = fitter.best(float(f))
@@ -407,8 +430,21 @@ def _profile(fitter: _Fitter, u: np.ndarray, span: float, cfg: IdentConfig) -> d
     return prof
 
 
-def _profile_interval(fs, sse, n, ib, level):
-    """The f_s where N ln(SSE / SSE_min) crosses chi2_1(level), either side of the optimum."""
+def profile_interval(fs, sse, n, ib, level):
+    """The f_s where N ln(SSE / SSE_min) crosses chi2_1(level), either side of the optimum.
+
+    Parameters
+    ----------
+    fs, sse : the profile, sorted by f_s.
+    n : samples behind each SSE (twice that for the geometric mean of two
+        channels' SSEs, each with its own unknown noise variance).
+    ib : index of the optimum.
+    level : confidence level.
+
+    Returns
+    -------
+    (lo, hi) in the units of ``fs``; ``fs[0]`` / inf where the profile never crosses.
+    """
     crit = chi2.ppf(level, 1)
     stat = n * np.log(sse / sse[ib])
     lo = fs[0]

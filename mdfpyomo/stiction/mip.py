@@ -134,8 +134,12 @@ def build_stick_slip(b, flaps, n_moves: int, command, start, cfg: StickSlipConfi
                              rule=lambda b, i, k: [b.stuck[i, k], b.up[i, k], b.down[i, k]])
 
 
-def big_m_values(b, cfg: StickSlipConfig) -> dict:
+def big_m_values(b, cfg: StickSlipConfig, f_s_max: float | None = None) -> dict:
     """The M of every disjunct constraint of block ``b`` (see the module docstring).
+
+    With ``f_s_max`` the band is a Var in [0, f_s_max] (the loop identification,
+    :mod:`mdfpyomo.loopid.gdp_fit`), not ``cfg.f_s``: each band and slip constraint
+    then gets M = (U - L) + f_s_max + eps, which bounds its body whatever the band.
 
     Returns
     -------
@@ -148,6 +152,13 @@ def big_m_values(b, cfg: StickSlipConfig) -> dict:
     out = {}
     for (i, k) in b.stuck:
         s, up, dn = b.stuck[i, k], b.up[i, k], b.down[i, k]
+        if f_s_max is not None:
+            wide = span + f_s_max + eps
+            for con in (s.band_lo_eqn, s.band_hi_eqn, up.slip_eqn, dn.slip_eqn):
+                out[con] = (-wide, wide)
+            for con in (s.hold_eqn, up.follow_eqn, dn.follow_eqn):
+                out[con] = (-span, span)
+            continue
         out[s.band_lo_eqn] = (-(span - f_s), span - f_s)
         out[s.band_hi_eqn] = (-(span - f_s), span - f_s)
         out[s.hold_eqn] = (-span, span)

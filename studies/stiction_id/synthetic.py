@@ -28,7 +28,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
     ap.add_argument("--seeds", type=int, default=2)
-    ap.add_argument("--refine", action="store_true", help="refine f_s in Pyomo (slow)")
+    ap.add_argument("--refine", choices=("none", "smooth", "gdp"), default="none",
+                    help="refine f_s in Pyomo (slow)")
     ap.add_argument("--drift", action="store_true",
                     help="random-walk load disturbance instead of the stationary AR(1)")
     ap.add_argument("--fs", type=float, nargs="+", default=F_S)

@@ -1,0 +1,246 @@
+"""Flap positions a dryer log lacks: f_s of model (1) from the commands and the mixing chamber.
+
+The fit drives the dryer block with the flaps' *actual* positions.  A log
+without ``a_c_pos`` / ``a_f_pos`` (most plants log only the commands) gets
+them from the commands through model (1), with the band f_s and the unknown
+start positions identified the way ``mdfpyomo stiction`` identifies a loop
+(:mod:`mdfpyomo.loopid.identify`): a profile likelihood over f_s, here with
+the mixing chamber as the process, because it answers a flap move within
+one sample and holds no state.
+
+For a band f_s and start offsets s_c, s_f (x(-1) = u(0) + s f_s, s in
+``IdentConfig.starts``) model (1) gives the positions a_c(k), a_f(k) from
+the commands (:func:`mdfpyomo.stiction.law.stick_slip`).  The outputs at
+t_(k+1), from the inputs of row k (the fit's convention)::
+
+    F_in(k+1)  = K_f (1 - exp(-7.1 (a_c(k) + a_f(k)) / 100))             (13)
+    ln r(k+1)  = ln K_T + 1/2 ln(a_c(k) / a_f(k))                        (14)
+    r          = (H(T_in) - H(T_amb)) / (H(T_hot) - H(T_in))             (4)-(6)
+
+(r = F_hot / F_amb from the chamber's energy balance).  K_f and ln K_T enter
+linearly and are solved for in closed form at every (f_s, s_c, s_f); with
+SSE_F and SSE_r the two channels' residual sums of squares, each channel
+with its own unknown noise variance, the profile is
+
+    g(f_s) = min over (s_c, s_f; K_f, K_T) of sqrt(SSE_F SSE_r)
+
+and -2 ln L = 2 N ln g + const (N rows), so:
+
+- score = 100 ln(g(0) / min g), sticky if above ``IdentConfig.threshold``
+  (the per-sample log-likelihood ratio, as for a loop);
+- f_s = the minimiser; its 95 % interval {f_s : 2 N ln(g / g_min) <= 3.84}.
+
+One f_s for both flaps, as the paper's 0.5 % and the parameter file's
+``[stiction]`` table.  Rows whose r is not positive and finite (T_in outside
+T_amb..T_hot) or whose outputs were filled are left out.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import pandas as pd
+
+from mdfpyomo import properties
+from mdfpyomo.loopid.identify import IdentConfig, profile_fs, profile_interval, stick_slip
+from mdfpyomo.stiction import law
+
+#: The log's position column of each flap and its command column.
+FLAPS = {"a_c": ("a_c_cmd", "a_c_pos"), "a_f": ("a_f_cmd", "a_f_pos")}
+
+
+@dataclass
+class PositionFit:
+    """f_s and the positions identified from a dryer log's commands.
+
+    Attributes
+    ----------
+    f_s, f_s_lo, f_s_hi : band of model (1) and its profile-likelihood interval, %.
+    bracket : (lower, upper) that the identified positions' slip pattern allows,
+        %: the largest command change the flaps did not follow and the smallest
+        they did (:func:`mdfpyomo.estimation.fit.estimate_stiction` on them).
+        Every f_s in it plays the same pattern; the profile can tell them apart
+        only through the start positions, so a bracket wider than the profile
+        interval is what the log really knows.
+    score : detection score (module docstring); ``sticky`` = score > threshold.
+    starts : per flap, x(-1) - u(0) in units of f_s.
+    K_f : kg/s and ``K_T`` (-) of (13)-(14) at the optimum.
+    positions : per flap (``a_c``, ``a_f``), the positions of model (1), %.
+    rmse : per channel (``F_in`` kg/s, ``ln_r``) at the optimum.
+    n : rows fitted.
+    wall_s : time of the identification, s.
+    """
+
+    f_s: float
+    f_s_lo: float
+    f_s_hi: float
+    score: float
+    sticky: bool
+    bracket: tuple
+    starts: dict
+    K_f: float
+    K_T: float
+    positions: dict = field(repr=False)
+    rmse: dict = field(default_factory=dict)
+    n: int = 0
+    wall_s: float = 0.0
+
+    def as_dict(self) -> dict:
+        """JSON-friendly summary (without the position series)."""
+        return {"method": "identified from the commands, F_in and T_in (model (1))",
+                "value": self.f_s, "lower": self.f_s_lo, "upper": self.f_s_hi,
+                "bracket": [b if math.isfinite(b) else None for b in self.bracket],
+                "score": self.score, "sticky": self.sticky, "starts": dict(self.starts),
+                "K_f": self.K_f, "K_T": self.K_T, "rmse": dict(self.rmse), "n": self.n,
+                "wall_s": self.wall_s}
+
+
+class _ChamberFitter:
+    """The inner fit at one f_s: min over the start offsets of sqrt(SSE_F SSE_r)."""
+
+    def __init__(self, df: pd.DataFrame, n_fit: int, skip: dict, cfg: IdentConfig):
+        self.cfg = cfg
+        self.cmd = {f: df[c].to_numpy(dtype=float)[:n_fit] for f, (c, _) in FLAPS.items()}
+        W = df["W_amb"].to_numpy(dtype=float)[:n_fit - 1]
+        H_amb = properties.enthalpy(df["T_amb"].to_numpy(dtype=float)[:n_fit - 1], W)
+        H_hot = properties.enthalpy(df["T_hot"].to_numpy(dtype=float)[:n_fit - 1], W)
+        H_in = properties.enthalpy(df["T_in"].to_numpy(dtype=float)[1:n_fit], W)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            self.ln_r = np.log((H_in - H_amb) / (H_hot - H_in))
+        self.F_in = df["F_in"].to_numpy(dtype=float)[1:n_fit]
+        ok = np.isfinite(self.ln_r) & np.isfinite(self.F_in)
+        # a shut flap has no ratio (14): such rows are left out whatever f_s
+        for u in self.cmd.values():
+            ok &= u[:-1] > 0
+        for col in ("F_in", "T_in"):
+            # row k's residual uses output row k + 1
+            rows = [r - 1 for r in skip.get(col, ()) if 1 <= r < n_fit]
+            ok[rows] = False
+        self.ok = ok
+        self.rhos = np.asarray(cfg.rhos, dtype=float)
+
+    @property
+    def n(self) -> int:
+        return int(self.ok.sum())
+
+    def _trajectories(self, f_s: float) -> dict:
+        starts = self.cfg.starts if f_s > 0 else (0.0,)
+        # the start inside the band but within the travel, as the plant's flap
+        return {f: [(s, stick_slip(u, f_s, law.clip(u[0] + s * f_s, 0.0, 100.0))
+                     if f_s > 0 else u.copy()) for s in starts]
+                for f, u in self.cmd.items()}
+
+    def fit(self, a_c: np.ndarray, a_f: np.ndarray):
+        """(SSE_F, SSE_r, K_f, ln K_T) for the positions ``a_c``, ``a_f`` (%).
+
+        Each channel's residual is whitened with the best AR(1) coefficient of
+        ``IdentConfig.rhos`` (the chamber laws are not the plant's exactly, and
+        their misfit is slow); inf if a flap is shut on a fitted row.
+        """
+        ac, af = a_c[:-1][self.ok], a_f[:-1][self.ok]
+        if ac.min() <= 0 or af.min() <= 0:
+            return math.inf, math.inf, math.nan, math.nan
+        g = 1.0 - np.exp(-7.1 * (ac + af) / 100.0)
+        d = self.ln_r[self.ok] - 0.5 * np.log(ac / af)
+        F = self.F_in[self.ok]
+        best_F = best_r = (math.inf, math.nan)
+        for rho in self.rhos:
+            gw, Fw = g[1:] - rho * g[:-1], F[1:] - rho * F[:-1]
+            K_f = float(gw @ Fw / (gw @ gw))
+            e = Fw - K_f * gw
+            best_F = min(best_F, (float(e @ e), K_f))
+            dw = d[1:] - rho * d[:-1]
+            ln_K_T = float(dw.mean() / (1.0 - rho))
+            e = dw - (1.0 - rho) * ln_K_T
+            best_r = min(best_r, (float(e @ e), ln_K_T))
+        return best_F[0], best_r[0], best_F[1], best_r[1]
+
+    def best(self, f_s: float):
+        """(sqrt(SSE_F SSE_r), params) of the best start offsets at band f_s (%)."""
+        traj = self._trajectories(f_s)
+        best = (math.inf, None)
+        for s_c, a_c in traj["a_c"]:
+            for s_f, a_f in traj["a_f"]:
+                sse_F, sse_r, K_f, ln_K_T = self.fit(a_c, a_f)
+                g = math.sqrt(sse_F * sse_r)
+                if g < best[0] or best[1] is None:
+                    best = (g, {"f_s": f_s, "starts": {"a_c": s_c, "a_f": s_f},
+                                "K_f": K_f, "K_T": math.exp(ln_K_T) if math.isfinite(ln_K_T)
+                                else math.nan, "sse_F": sse_F, "sse_r": sse_r})
+        return best
+
+
+def identify_positions(df: pd.DataFrame, n_fit: int | None = None, skip: dict | None = None,
+                       cfg: IdentConfig = IdentConfig()) -> PositionFit:
+    """f_s, its interval and the flap positions from a log's commands (module docstring).
+
+    Parameters
+    ----------
+    df : validated log (:func:`mdfpyomo.logs.read_log`); its position columns,
+        if any, are not read.
+    n_fit : rows to identify on (the fit's rows before a hold-out); all by default.
+    skip : per output column, row indices not measured (``LogInfo.filled_outputs``).
+    cfg : the f_s grid, start offsets, level and threshold (those of
+        ``mdfpyomo stiction``).
+
+    Returns
+    -------
+    PositionFit; its ``positions`` cover every row of ``df`` (model (1) played on
+    from the identified start).  When the score is not above the threshold the
+    positions are the commands (f_s = 0 fits as well as any band).
+    """
+    t0 = time.perf_counter()
+    n_all = len(df)
+    n_fit = n_all if n_fit is None else int(n_fit)
+    fitter = _ChamberFitter(df, n_fit, skip or {}, cfg)
+    if fitter.n < 12:
+        raise ValueError(f"only {fitter.n} rows with a usable F_in and T_in: too few to "
+                         "identify the flap positions")
+    ptp = max(float(np.ptp(u)) for u in fitter.cmd.values())
+    if ptp <= 0:
+        raise ValueError("the flap commands never change: the log cannot show stiction")
+    prof = profile_fs(fitter, ptp, 100.0, cfg)
+    keys = sorted(prof)
+    g = np.array([prof[k][0] for k in keys])
+    fs = np.array(keys)
+    ib = int(np.argmin(g))
+    g0, g1, p1 = g[0], g[ib], prof[keys[ib]][1]
+    score = 100.0 * math.log(g0 / g1) if g1 > 0 else math.inf
+    lo, hi = profile_interval(fs, g, 2 * fitter.n, ib, cfg.level)
+    sticky = score > cfg.threshold
+    chosen = p1 if sticky else prof[0.0][1]
+    positions = {}
+    for f, (c, _) in FLAPS.items():
+        u = df[c].to_numpy(dtype=float)
+        f_s = chosen["f_s"]
+        positions[f] = (stick_slip(u, f_s, law.clip(u[0] + chosen["starts"][f] * f_s,
+                                                    0.0, 100.0))
+                        if f_s > 0 else u.copy())
+    rows = fitter.n - 1
+    bracket = (0.0, math.inf)
+    if sticky:
+        from mdfpyomo.estimation.fit import estimate_stiction
+
+        seen = {c: df[c].to_numpy(dtype=float)[:n_fit] for c, _ in FLAPS.values()}
+        seen.update({p: positions[f][:n_fit] for f, (_, p) in FLAPS.items()})
+        per_flap = estimate_stiction(pd.DataFrame(seen)).values()
+        bracket = (max(b["lower"] for b in per_flap), min(b["upper"] for b in per_flap))
+    return PositionFit(
+        f_s=float(fs[ib]), f_s_lo=float(lo), f_s_hi=float(hi), bracket=bracket,
+        score=float(score),
+        sticky=bool(sticky), starts=dict(p1["starts"]), K_f=float(p1["K_f"]),
+        K_T=float(p1["K_T"]), positions=positions,
+        rmse={"F_in": math.sqrt(p1["sse_F"] / rows), "ln_r": math.sqrt(p1["sse_r"] / rows)},
+        n=rows, wall_s=time.perf_counter() - t0)
+
+
+def fill_positions(df: pd.DataFrame, ident: PositionFit, columns=None) -> pd.DataFrame:
+    """A copy of ``df`` with the position columns (all, or those named) from ``ident``."""
+    out = df.copy()
+    for f, (_, pos) in FLAPS.items():
+        if columns is None or pos in columns:
+            out[pos] = ident.positions[f]
+    return out

@@ -1,0 +1,184 @@
+"""f_s by the disjunctions: model (1) exact, f_s continuous, one MIQP over a window of the log.
+
+The grid of :mod:`mdfpyomo.loopid.identify` tries 251 values of f_s; between
+two of them a different slip sequence, and so a lower SSE, may hide (the
+profile of the exact model (1) is piecewise constant).  This module asks the
+question with f_s a continuous unknown.  With the grid's process fit held
+(lag a, dead time d, noise rho, gain K, c0, c1, phi) the predicted PV is
+linear in the valve positions x, so over the samples k0..k0+W-1::
+
+    min over f_s, x, y  sum_k (r(k) - rho r(k-1))^2                       (a convex QP in x)
+    r(k)  = PV(k) - K z(k) - c0 - c1 k/N - phi_1 PV(k-1) - phi_2 PV(k-2)
+    z(k)  = a z(k-1) + (1 - a) x(k-1-d)     (FOPDT; integrator: z(k-1) + ts x(k-1-d))
+    [ stuck: |u(k) - x(k-1)| <= f_s, x(k) = x(k-1) ]  v  [ up: u(k) - x(k-1) >= f_s + eps,
+    x(k) = u(k) ]  v  [ down: u(k) - x(k-1) <= -f_s - eps, x(k) = u(k) ]      (1)
+
+the disjunctions of :func:`mdfpyomo.stiction.mip.build_stick_slip` with f_s a
+Var, transformed by big-M (``gdp.bigm``, M from the bounds as there, with
+the band's largest value) and solved by Gurobi (``gurobi_direct_minlp``)
+warm-started at the grid's slip sequence.  Before the window the valve and
+the process follow the grid's fit (z and x enter as numbers); x(k0-1) is a
+Var, stuck or slipped as the window's first disjunct says.
+
+The window is the W samples with the most slips in the grid's fit (each slip
+and each near miss bounds f_s).  W is limited by the bundled Gurobi licence
+(2000 variables and constraints: about 11 constraints per sample after
+big-M, so W <= 150).  The MIQP's f_s is then checked on the whole log with
+the exact model (1) and the grid's inner search (as the smoothed refinement
+of :mod:`mdfpyomo.loopid.pyomo_fit` is): it replaces the grid's f_s only if
+that SSE is no worse.  docs/stiction-id.md compares the three.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import pyomo.environ as pyo
+
+from mdfpyomo.stiction import mip
+
+#: Samples of the window (the Gurobi licence's size limit, module docstring).
+WINDOW = 150
+#: Gurobi's time limit per loop, s.
+TIME_LIMIT = 20.0
+
+
+@dataclass(frozen=True)
+class _Band:
+    """What :func:`mdfpyomo.stiction.mip.build_stick_slip` reads, with f_s a Var."""
+
+    f_s: object
+    lo: float
+    hi: float
+    eps: float = 1e-3
+
+
+def _window(x: np.ndarray, width: int, start: int) -> int:
+    """First sample of the ``width`` samples from ``start`` on with the most slips of ``x``."""
+    n = len(x)
+    if n - start <= width:
+        return start
+    moved = np.concatenate([[0], (np.diff(x) != 0).astype(int)])
+    c = np.cumsum(moved)
+    counts = c[start + width - 1:] - np.concatenate([[0], c[start:n - width]])
+    return start + int(np.argmax(counts))
+
+
+def build_model(fitter, p: dict, k0: int, width: int, fs_max: float):
+    """The MIQP of the module docstring over samples k0 .. k0 + width - 1.
+
+    Parameters
+    ----------
+    fitter : the grid's inner fit (:class:`mdfpyomo.loopid.identify._Fitter`).
+    p : the grid's fit with stiction (``Identification.params``).
+    k0, width : the window.
+    fs_max : upper bound of f_s, OP units.
+    """
+    u, y, kind, ts = fitter.u, fitter.y, fitter.kind, fitter.ts
+    n = len(u)
+    d, rho = int(p["d"]), float(p["rho"])
+    theta = np.asarray(p["theta"], dtype=float)
+    nb = 2 if kind == "fopdt" else 3
+    K, c0 = theta[0], theta[1]
+    c1 = theta[2] if kind == "integrating" else 0.0
+    phi = theta[nb:]
+    x_grid = fitter.simulate(p)[1]
+    z_grid = _z(x_grid, kind, p, ts)
+    lo = float(min(u.min(), x_grid.min())) - fs_max
+    hi = float(max(u.max(), x_grid.max())) + fs_max
+    m = pyo.ConcreteModel()
+    m.f_s = pyo.Var(bounds=(0.0, fs_max), initialize=p["f_s"])
+    m.x_start = pyo.Var(bounds=(lo, hi), initialize=float(x_grid[k0 - 1]) if k0 else
+                        float(u[0] + p["s0"] * p["f_s"]))
+    band = _Band(f_s=m.f_s, lo=lo, hi=hi)
+    m.valve = pyo.Block()
+    ks = list(range(k0, k0 + width))
+    mip.build_stick_slip(m.valve, ["v"], width, lambda i, j: float(u[ks[j]]),
+                         lambda i: m.x_start, band)
+
+    def x_at(k):
+        if k >= k0:
+            return m.valve.u_a["v", k - k0]
+        if k == k0 - 1:
+            return m.x_start
+        return float(x_grid[k]) if k >= 0 else float(x_grid[0])
+
+    a = math.exp(-1.0 / p["lag"]) if kind == "fopdt" else 1.0
+    z = {k0 - 1: float(z_grid[k0 - 1]) if k0 else float(z_grid[0])}
+    for k in ks:
+        xd = x_at(k - 1 - d)
+        # as identify._response: the integrator's z counts from the first position
+        z[k] = ((a * z[k - 1] + (1 - a) * xd) if kind == "fopdt"
+                else z[k - 1] + ts * (xd - float(x_grid[0])))
+    m.z = pyo.Expression(ks, rule=lambda m, k: z[k])
+
+    def r(k):
+        past = sum(phi[i - 1] * (y[k - i] if k - i >= 0 else y[0]) for i in range(1, len(phi) + 1))
+        zk = m.z[k] if k in m.z else float(z_grid[k])
+        return y[k] - K * zk - c0 - c1 * (k / n) - past
+
+    first = max(k0, fitter.skip + 1)
+    m.sse = pyo.Objective(expr=sum((r(k) - rho * r(k - 1)) ** 2 for k in ks if k >= first))
+    cfg = mip.StickSlipConfig(f_s=0.0, lo=lo, hi=hi)
+    bigm = mip.big_m_values(m.valve, cfg, f_s_max=fs_max)
+    pyo.TransformationFactory("gdp.bigm").apply_to(m, targets=[m.valve], bigM=bigm)
+    # the grid's slip sequence as the start
+    for j, k in enumerate(ks):
+        prev = x_grid[k - 1] if k else m.x_start.value
+        pattern = "stuck" if x_grid[k] == prev else ("up" if x_grid[k] > prev else "down")
+        for name in ("stuck", "up", "down"):
+            disjunct = getattr(m.valve, name)["v", j]
+            disjunct.binary_indicator_var.set_value(1 if name == pattern else 0)
+        m.valve.u_a["v", j].set_value(float(x_grid[k]))
+    m.window = (k0, width)
+    return m
+
+
+def _z(x: np.ndarray, kind: str, p: dict, ts: float) -> np.ndarray:
+    """z of the grid's fit (the regressor of :mod:`mdfpyomo.loopid.identify`, dead time in)."""
+    from mdfpyomo.loopid.identify import _response
+
+    return _response(x, kind, p["lag"], int(p["d"]), ts)
+
+
+def refine(res, fitter, cfg, width: int = WINDOW, time_limit: float = TIME_LIMIT) -> None:
+    """Refine ``res`` (an :class:`~mdfpyomo.loopid.identify.Identification`) in place.
+
+    Keeps the grid's answer when Gurobi finds nothing or the exact SSE at its
+    f_s is worse; notes which in ``res.method`` and ``res.notes``.
+    """
+    from pyomo.contrib.solver.common.factory import SolverFactory
+
+    from mdfpyomo.control.mip_config import solve_mip
+
+    t0 = time.perf_counter()
+    p = res.params
+    x_grid = fitter.simulate(p)[1]
+    k0 = _window(x_grid, min(width, len(fitter.u) - fitter.skip - 1), fitter.skip + 1)
+    fs_max = max(3.0 * p["f_s"], 1e-6)
+    m = build_model(fitter, p, k0, min(width, len(fitter.u) - k0), fs_max)
+    opt = SolverFactory("gurobi_direct_minlp")
+    try:
+        status, incumbent, bound, found = solve_mip(opt, m, time_limit,
+                                                    {"OutputFlag": 0, "Threads": 1}, True)
+    except Exception as exc:  # a licence or size error is Gurobi's, not the loop's
+        res.notes.append(f"gdp: {type(exc).__name__}: {str(exc).splitlines()[0][:100]}")
+        return
+    if not found:
+        res.notes.append(f"gdp: no incumbent ({status})")
+        return
+    f1 = float(m.f_s.value)
+    sse, p1 = fitter.best(f1)
+    gap = abs(incumbent - bound) / max(abs(incumbent), 1e-300)
+    res.notes.append(f"gdp f_s {100 * f1 / res.span:.4g} % (grid {100 * p['f_s'] / res.span:.4g}"
+                     f" %) on samples {k0}..{k0 + m.window[1] - 1}, {status}, gap {gap:.2g}, "
+                     f"{time.perf_counter() - t0:.1f} s; exact SSE {sse:.6g} vs {res.sse1:.6g}")
+    if sse <= res.sse1:
+        res.params, res.sse1 = p1, sse
+        res.f_s = 100 * f1 / res.span
+        res.score = 100.0 * math.log(res.sse0 / sse) if sse > 0 else math.inf
+        res.pv_sim, res.x_sim = fitter.simulate(p1)
+        res.method = "grid+gdp"
