@@ -196,3 +196,40 @@ def test_command_on_a_dask_cluster(tmp_path):
     # both identified (the kind of a tagless CSV is chosen by fit: docs/stiction-id.md)
     assert len(df) == 2 and "error" not in set(df.kind)
     assert ((df.f_s - 1.0).abs() <= 0.3).all(), df
+
+
+def test_disjunctive_fit_is_model_1_with_f_s_free(tmp_path):
+    # the MILP of gdp_fit over a short window (Gurobi's bundled licence): whatever f_s it
+    # picks, its positions are model (1) played from its own start at that f_s, and
+    # the grid's slip sequence it started from is no better in its own objective
+    import pyomo.environ as pyo
+    from pyomo.contrib.solver.common.factory import SolverFactory
+
+    from mdfpyomo.control.mip_config import solve_mip
+    from mdfpyomo.loopid import gdp_fit
+    from mdfpyomo.loopid.identify import _Fitter
+
+    path = tmp_path / "f.csv"
+    write_loop_csv(simulate_loop(random_loop("fopdt", 1.0, 0.2, 0)), path)
+    log = read_loop(path)
+    res = identify(log, IdentConfig(process="fopdt"))
+    fitter = _Fitter(log.op.astype(float), log.pv.astype(float), log.ts, "fopdt", IdentConfig())
+    k0 = gdp_fit._window(res.x_sim, 40, fitter.skip + 1)
+    m = gdp_fit.build_model(fitter, res.params, k0, 40, 3 * res.params["f_s"])
+    start_objective = pyo.value(m.sae)
+    status, incumbent, bound, found = solve_mip(SolverFactory("gurobi_direct"), m, 30.0,
+                                                {"OutputFlag": 0, "Threads": 1}, True)
+    assert found and status == "convergenceCriteriaSatisfied"
+    assert incumbent <= start_objective + 1e-9
+    f_s = m.f_s.value
+    assert 0 < f_s <= 3 * res.params["f_s"]
+    u = log.op.astype(float)[k0:k0 + 40]
+    x = [m.valve.u_a["v", j].value for j in range(40)]
+    pos = m.x_start.value
+    for j in range(40):
+        du = u[j] - pos
+        if abs(du) > f_s + 1e-3:          # a slip (outside the eps margin): x = u
+            assert x[j] == pytest.approx(u[j], abs=1e-6)
+        elif abs(du) <= f_s - 1e-6:       # inside the band: stuck
+            assert x[j] == pytest.approx(pos, abs=1e-6)
+        pos = x[j]

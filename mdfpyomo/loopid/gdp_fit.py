@@ -1,32 +1,36 @@
-"""f_s by the disjunctions: model (1) exact, f_s continuous, one MIQP over a window of the log.
+"""f_s by the disjunctions: model (1) exact, f_s continuous, one MILP over a window of the log.
 
 The grid of :mod:`mdfpyomo.loopid.identify` tries 251 values of f_s; between
 two of them a different slip sequence, and so a lower SSE, may hide (the
-profile of the exact model (1) is piecewise constant).  This module asks the
-question with f_s a continuous unknown.  With the grid's process fit held
-(lag a, dead time d, noise rho, gain K, c0, c1, phi) the predicted PV is
-linear in the valve positions x, so over the samples k0..k0+W-1::
+profile of the exact model (1) is piecewise constant and its dips are narrow).
+This module asks the question with f_s a continuous unknown.  With the grid's
+process fit held (lag a, dead time d, noise rho, gain K, c0, c1, phi) the
+predicted PV is linear in the valve positions x, so over the samples
+k0..k0+W-1::
 
-    min over f_s, x, y  sum_k (r(k) - rho r(k-1))^2                       (a convex QP in x)
+    min over f_s, x, y   sum_k |e(k)|,   e(k) = r(k) - rho r(k-1)
     r(k)  = PV(k) - K z(k) - c0 - c1 k/N - phi_1 PV(k-1) - phi_2 PV(k-2)
-    z(k)  = a z(k-1) + (1 - a) x(k-1-d)     (FOPDT; integrator: z(k-1) + ts x(k-1-d))
+    z(k)  = a z(k-1) + (1 - a) x(k-1-d)   (FOPDT; integrator: z(k-1) + ts (x(k-1-d) - x(0)))
     [ stuck: |u(k) - x(k-1)| <= f_s, x(k) = x(k-1) ]  v  [ up: u(k) - x(k-1) >= f_s + eps,
     x(k) = u(k) ]  v  [ down: u(k) - x(k-1) <= -f_s - eps, x(k) = u(k) ]      (1)
 
 the disjunctions of :func:`mdfpyomo.stiction.mip.build_stick_slip` with f_s a
-Var, transformed by big-M (``gdp.bigm``, M from the bounds as there, with
-the band's largest value) and solved by Gurobi (``gurobi_direct_minlp``)
-warm-started at the grid's slip sequence.  Before the window the valve and
-the process follow the grid's fit (z and x enter as numbers); x(k0-1) is a
-Var, stuck or slipped as the window's first disjunct says.
+Var in [0, 3 f_s,grid], transformed by big-M (``gdp.bigm``, M from the bounds,
+:func:`mdfpyomo.stiction.mip.big_m_values` with ``f_s_max``), |e| = e+ + e-,
+and solved by Gurobi (``gurobi_direct``) warm-started at the grid's slip
+sequence.  The least absolute residuals, not the squares, because the bundled
+Gurobi licence allows 2000 variables and constraints for an MILP but only 200
+variables once anything is quadratic (docs/design.md); with about 6 variables
+and 12 constraints per sample, W = 150.  Before the window the valve and the
+process follow the grid's fit (z and x enter as numbers); x(k0-1) is a Var.
 
 The window is the W samples with the most slips in the grid's fit (each slip
-and each near miss bounds f_s).  W is limited by the bundled Gurobi licence
-(2000 variables and constraints: about 11 constraints per sample after
-big-M, so W <= 150).  The MIQP's f_s is then checked on the whole log with
-the exact model (1) and the grid's inner search (as the smoothed refinement
-of :mod:`mdfpyomo.loopid.pyomo_fit` is): it replaces the grid's f_s only if
-that SSE is no worse.  docs/stiction-id.md compares the three.
+and each near miss bounds f_s).  The MILP's f_s is only a proposal:
+:func:`mdfpyomo.loopid.identify.identify` adds it and its neighbourhood to the
+profile of the whole log (exact model (1), the grid's inner search, the
+squares), which alone decides f_s, the score and the interval.  It is run only
+on loops the grid already finds sticky, so the detection is the grid's.
+docs/stiction-id.md compares the grid, this and the smoothed NLP.
 """
 
 from __future__ import annotations
@@ -42,8 +46,8 @@ from mdfpyomo.stiction import mip
 
 #: Samples of the window (the Gurobi licence's size limit, module docstring).
 WINDOW = 150
-#: Gurobi's time limit per loop, s.
-TIME_LIMIT = 20.0
+#: Gurobi's time limit per loop, s (the issue's budget is 30 s a loop, grid included).
+TIME_LIMIT = 15.0
 
 
 @dataclass(frozen=True)
@@ -121,7 +125,13 @@ def build_model(fitter, p: dict, k0: int, width: int, fs_max: float):
         return y[k] - K * zk - c0 - c1 * (k / n) - past
 
     first = max(k0, fitter.skip + 1)
-    m.sse = pyo.Objective(expr=sum((r(k) - rho * r(k - 1)) ** 2 for k in ks if k >= first))
+    m.fitted = pyo.Set(initialize=[k for k in ks if k >= first])
+    # |e| as e_pos + e_neg: an MILP (module docstring: why not the squares)
+    m.e_pos = pyo.Var(m.fitted, bounds=(0, None), initialize=0.0)
+    m.e_neg = pyo.Var(m.fitted, bounds=(0, None), initialize=0.0)
+    m.e_eqn = pyo.Constraint(m.fitted, rule=lambda m, k: m.e_pos[k] - m.e_neg[k]
+                             == r(k) - rho * r(k - 1))
+    m.sae = pyo.Objective(expr=sum(m.e_pos[k] + m.e_neg[k] for k in m.fitted))
     cfg = mip.StickSlipConfig(f_s=0.0, lo=lo, hi=hi)
     bigm = mip.big_m_values(m.valve, cfg, f_s_max=fs_max)
     pyo.TransformationFactory("gdp.bigm").apply_to(m, targets=[m.valve], bigM=bigm)
@@ -133,6 +143,10 @@ def build_model(fitter, p: dict, k0: int, width: int, fs_max: float):
             disjunct = getattr(m.valve, name)["v", j]
             disjunct.binary_indicator_var.set_value(1 if name == pattern else 0)
         m.valve.u_a["v", j].set_value(float(x_grid[k]))
+    for k in m.fitted:
+        e = pyo.value(r(k) - rho * r(k - 1))
+        m.e_pos[k].set_value(max(e, 0.0))
+        m.e_neg[k].set_value(max(-e, 0.0))
     m.window = (k0, width)
     return m
 
@@ -144,11 +158,12 @@ def _z(x: np.ndarray, kind: str, p: dict, ts: float) -> np.ndarray:
     return _response(x, kind, p["lag"], int(p["d"]), ts)
 
 
-def refine(res, fitter, cfg, width: int = WINDOW, time_limit: float = TIME_LIMIT) -> None:
-    """Refine ``res`` (an :class:`~mdfpyomo.loopid.identify.Identification`) in place.
+def refine(res, fitter, cfg, width: int = WINDOW, time_limit: float = TIME_LIMIT):
+    """The MIQP's f_s for the grid's fit ``res`` (an Identification), OP units, or None.
 
-    Keeps the grid's answer when Gurobi finds nothing or the exact SSE at its
-    f_s is worse; notes which in ``res.method`` and ``res.notes``.
+    None when Gurobi finds nothing; ``res.notes`` says what it did.  The caller
+    (:func:`mdfpyomo.loopid.identify.identify`) adds the answer to the profile,
+    so it replaces the grid's f_s only if the exact SSE there is lower.
     """
     from pyomo.contrib.solver.common.factory import SolverFactory
 
@@ -160,25 +175,19 @@ def refine(res, fitter, cfg, width: int = WINDOW, time_limit: float = TIME_LIMIT
     k0 = _window(x_grid, min(width, len(fitter.u) - fitter.skip - 1), fitter.skip + 1)
     fs_max = max(3.0 * p["f_s"], 1e-6)
     m = build_model(fitter, p, k0, min(width, len(fitter.u) - k0), fs_max)
-    opt = SolverFactory("gurobi_direct_minlp")
+    opt = SolverFactory("gurobi_direct")
     try:
         status, incumbent, bound, found = solve_mip(opt, m, time_limit,
                                                     {"OutputFlag": 0, "Threads": 1}, True)
     except Exception as exc:  # a licence or size error is Gurobi's, not the loop's
         res.notes.append(f"gdp: {type(exc).__name__}: {str(exc).splitlines()[0][:100]}")
-        return
+        return None
     if not found:
         res.notes.append(f"gdp: no incumbent ({status})")
-        return
+        return None
     f1 = float(m.f_s.value)
-    sse, p1 = fitter.best(f1)
     gap = abs(incumbent - bound) / max(abs(incumbent), 1e-300)
     res.notes.append(f"gdp f_s {100 * f1 / res.span:.4g} % (grid {100 * p['f_s'] / res.span:.4g}"
                      f" %) on samples {k0}..{k0 + m.window[1] - 1}, {status}, gap {gap:.2g}, "
-                     f"{time.perf_counter() - t0:.1f} s; exact SSE {sse:.6g} vs {res.sse1:.6g}")
-    if sse <= res.sse1:
-        res.params, res.sse1 = p1, sse
-        res.f_s = 100 * f1 / res.span
-        res.score = 100.0 * math.log(res.sse0 / sse) if sse > 0 else math.inf
-        res.pv_sim, res.x_sim = fitter.simulate(p1)
-        res.method = "grid+gdp"
+                     f"{time.perf_counter() - t0:.1f} s")
+    return f1

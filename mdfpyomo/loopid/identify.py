@@ -336,6 +336,30 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
         kind = select_process(u, y, log.ts, cfg)
     fitter = _Fitter(u, y, log.ts, kind, cfg)
     prof = profile_fs(fitter, float(np.ptp(u)), span, cfg)
+    res = _from_profile(prof, fitter, kind, span, cfg)
+    if cfg.refine != "none" and res.sticky:
+        if cfg.refine == "smooth":
+            from mdfpyomo.loopid.pyomo_fit import refine
+        else:
+            from mdfpyomo.loopid.gdp_fit import refine
+        f_new = refine(res, fitter, cfg)
+        if f_new is not None and f_new > 0:
+            # the refinement's f_s and its neighbourhood join the profile, which
+            # alone decides f_s, the score and the interval
+            for f in np.append(np.geomspace(f_new / 1.05, f_new * 1.05, 13), f_new):
+                prof.setdefault(float(f), fitter.best(float(f)))
+            notes, grid_f_s = res.notes, res.f_s
+            res = _from_profile(prof, fitter, kind, span, cfg)
+            res.notes = notes
+            if res.f_s != grid_f_s:
+                res.method = f"grid+{cfg.refine}"
+    res.wall_s = time.perf_counter() - t0
+    return res
+
+
+def _from_profile(prof: dict, fitter: _Fitter, kind: str, span: float,
+                  cfg: IdentConfig) -> Identification:
+    """The Identification that the profile ``prof`` (f_s -> (SSE, params)) gives."""
     sse0, p0 = prof[0.0]
     keys = sorted(prof)
     sse = np.array([prof[k][0] for k in keys])
@@ -345,21 +369,12 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     n = fitter.n
     score = 100.0 * math.log(sse0 / sse1) if sse1 > 0 else math.inf
     lo, hi_i = profile_interval(fs, sse, n, ib, cfg.level)
-    res = Identification(
+    pv_sim, x_sim = fitter.simulate(p1)
+    return Identification(
         process=kind, score=score, sticky=score > cfg.threshold,
         f_s=100 * fs[ib] / span, f_s_lo=100 * lo / span, f_s_hi=100 * hi_i / span,
         sse0=float(sse0), sse1=float(sse1), params=p1, profile=(100 * fs / span, sse),
-        pv_sim=fitter.simulate(p1)[0], x_sim=fitter.simulate(p1)[1],
-        pv_lin=fitter.simulate(p0)[0], span=span, n=n)
-    if cfg.refine != "none" and fs[ib] > 0:
-        if cfg.refine == "smooth":
-            from mdfpyomo.loopid.pyomo_fit import refine
-        else:
-            from mdfpyomo.loopid.gdp_fit import refine
-        refine(res, fitter, cfg)
-    res.sticky = res.score > cfg.threshold
-    res.wall_s = time.perf_counter() - t0
-    return res
+        pv_sim=pv_sim, x_sim=x_sim, pv_lin=fitter.simulate(p0)[0], span=span, n=n)
 
 
 def select_process(u: np.ndarray, y: np.ndarray, ts: float, cfg: IdentConfig) -> str:

@@ -14,9 +14,9 @@ over f_s, K, c0 (c1), phi, a (FOPDT) and the trajectories, with s0, d and rho he
 the grid's values.  Continuation: tau f_s = 3, 10, 30 and then as sharp as the
 AMPL tanh allows (tau (|du| + f_s) <= 350, see mdfpyomo.stiction.tanh_model),
 each solve warm-started from the last.  The smoothed optimum is then checked on
-the exact model (1) (:meth:`mdfpyomo.loopid.identify._Fitter.best` at the refined
-f_s, with the grid's inner search): it replaces the grid's f_s only if its exact
-SSE is no worse, so the refinement can only lower the SSE the score uses.
+the exact model (1): :func:`mdfpyomo.loopid.identify.identify` adds it (and its
+neighbourhood) to the profile, so it replaces the grid's f_s only if its exact
+SSE is lower, and the refinement can only lower the SSE the score uses.
 """
 
 from __future__ import annotations
@@ -115,11 +115,12 @@ def _initialise(m, u, kind, d, s0, f_s, tau) -> None:
         m.z[k].set_value(z)
 
 
-def refine(res, fitter, cfg) -> None:
-    """Refine ``res`` (an :class:`~mdfpyomo.loopid.identify.Identification`) in place.
+def refine(res, fitter, cfg):
+    """The smoothed NLP's f_s for the grid's fit ``res`` (an Identification), OP units, or None.
 
-    Keeps the grid's answer when a solve fails or the exact SSE at the refined
-    f_s is worse; notes which in ``res.method`` and ``res.notes``.
+    None when a solve fails; ``res.notes`` says what happened.  The caller
+    (:func:`mdfpyomo.loopid.identify.identify`) adds the answer to the profile,
+    so it replaces the grid's f_s only if the exact SSE there is lower.
     """
     from mdfpyomo.solver import ipopt
 
@@ -137,18 +138,11 @@ def refine(res, fitter, cfg) -> None:
             ok = str(out.solver.termination_condition) in ("optimal", "locallyOptimal")
             if not ok:
                 res.notes.append(f"pyomo: {out.solver.termination_condition} at tau {tau:.3g}")
-                return
+                return None
             m.solutions.load_from(out)
     except (ValueError, RuntimeError, OverflowError) as exc:
         res.notes.append(f"pyomo: {type(exc).__name__}: {str(exc)[:80]}")
-        return
+        return None
     f1 = float(m.f_s.value)
-    sse, p1 = fitter.best(f1)
-    res.notes.append(f"pyomo f_s {100 * f1 / res.span:.4g} % (grid "
-                     f"{100 * f0 / res.span:.4g} %), exact SSE {sse:.6g} vs {res.sse1:.6g}")
-    if sse <= res.sse1:
-        res.params, res.sse1 = p1, sse
-        res.f_s = 100 * f1 / res.span
-        res.score = 100.0 * math.log(res.sse0 / sse) if sse > 0 else math.inf
-        res.pv_sim, res.x_sim = fitter.simulate(p1)
-        res.method = "grid+pyomo"
+    res.notes.append(f"pyomo f_s {100 * f1 / res.span:.4g} % (grid {100 * f0 / res.span:.4g} %)")
+    return f1
