@@ -233,3 +233,16 @@ def test_disjunctive_fit_is_model_1_with_f_s_free(tmp_path):
         elif abs(du) <= f_s - 1e-6:       # inside the band: stuck
             assert x[j] == pytest.approx(pos, abs=1e-6)
         pos = x[j]
+
+
+def test_plain_csv_process_is_chosen_with_stiction(tmp_path):
+    # a sticky integrating loop whose fits without stiction prefer a FOPDT (BIC 3987 <
+    # 4000): chosen by the fits with stiction it is an integrator with the right f_s
+    path = tmp_path / "i.csv"
+    write_loop_csv(simulate_loop(random_loop("integrating", 2.0, 0.5, 0)), path)
+    log = read_loop(path)
+    assert log.kind == "?"
+    assert identify(log, IdentConfig(select="linear")).process == "fopdt"
+    r = identify(log)
+    assert r.process == "integrating"
+    assert abs(r.f_s - 2.0) <= 0.3 * 2.0 and r.sticky

@@ -722,9 +722,11 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
         stiction = {"identified": positions.as_dict()}
         lo = min(positions.f_s_lo, positions.bracket[0])
         hi = max(positions.f_s_hi, positions.bracket[1])
-        values["f_s"] = positions.f_s if positions.sticky else 0.0
-        cov.std["f_s"] = None
-        cov.ci95["f_s"] = [lo, hi] if positions.sticky else [0.0, positions.f_s_hi]
+        if positions.sticky:
+            # a log that shows no stiction leaves the parameter file's f_s alone
+            values["f_s"] = positions.f_s
+            cov.std["f_s"] = None
+            cov.ci95["f_s"] = [lo, hi]
         missing = " and ".join(info.positions_missing)
         if positions.sticky:
             warnings.append(f"the log has no {missing}: they were identified from the commands "

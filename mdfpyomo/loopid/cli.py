@@ -4,7 +4,8 @@
 
     mdfpyomo stiction PATH... [--out DIR] [--workers N | --scheduler ADDRESS]
                       [--write-params FILE.toml] [--threshold SCORE]
-                      [--process auto|fopdt|integrating] [--refine none|smooth|gdp] [--quiet]
+                      [--threshold-integrating SCORE]
+                      [--process auto|fopdt|integrating] [--refine gdp|none|smooth] [--quiet]
 
 PATH: loop logs (the historian export or a plain CSV, :mod:`mdfpyomo.loopid.reader`)
 or folders of them.  Writes DIR/stiction.csv (``file, kind, score, sticky, f_s,
@@ -58,14 +59,17 @@ def add_parser(subparsers) -> None:
                    help="write the f_s found into FILE's [stiction] table (created if "
                         "missing; its other values kept); needs one identified loop")
     p.add_argument("--threshold", type=number, default=None, metavar="SCORE",
-                   help="score above which a loop is sticky (default: the documented one)")
+                   help="score above which a self-regulating loop is sticky (default 5)")
+    p.add_argument("--threshold-integrating", type=number, default=None, metavar="SCORE",
+                   help="that of an integrating (level) loop (default 10)")
     p.add_argument("--process", choices=("auto", "fopdt", "integrating"), default="auto",
                    help="process model: auto (L loops integrating, F/P/PD/T FOPDT, else by "
                         "fit; default), fopdt or integrating")
-    p.add_argument("--refine", choices=("none", "smooth", "gdp"), default="none",
-                   help="refine the grid's f_s in Pyomo: smooth = model (2)-(3) with "
-                        "continuation (Ipopt), gdp = the disjunctions of model (1) over a "
-                        "window (Gurobi); slower, docs/stiction-id.md (default none)")
+    p.add_argument("--refine", choices=("none", "smooth", "gdp"), default="gdp",
+                   help="refine the grid's f_s of a sticky loop in Pyomo: gdp = the "
+                        "disjunctions of model (1) over a window (Gurobi, the default), "
+                        "smooth = model (2)-(3) with continuation (Ipopt), none = the grid "
+                        "alone; docs/stiction-id.md")
     add_quiet(p)
     p.set_defaults(func=run)
 
@@ -89,13 +93,15 @@ def run(args) -> int:
     cfg_kw = {"process": args.process, "refine": args.refine}
     if args.threshold is not None:
         cfg_kw["threshold"] = args.threshold
+    if args.threshold_integrating is not None:
+        cfg_kw["threshold_integrating"] = args.threshold_integrating
     cfg = IdentConfig(**cfg_kw)
     results, summary = run_files(files, cfg, workers=args.workers, scheduler=args.scheduler,
                                  progress=lambda line: print(line, flush=True))
     for r in results:
         if r["error"]:
             print(f"mdfpyomo: error: {r['error']}", file=sys.stderr)
-    write_report(results, summary, out, cfg.threshold)
+    write_report(results, summary, out, cfg)
     ok = [r for r in results if not r["error"]]
     print(f"wrote {out}/stiction.csv, stiction.md, figures/ ({len(ok)} of {len(results)} "
           f"loops identified; {summary['wall_s']:.1f} s, {summary['where']})")

@@ -47,7 +47,7 @@ from mdfpyomo.stiction import mip
 #: Samples of the window (the Gurobi licence's size limit, module docstring).
 WINDOW = 150
 #: Gurobi's time limit per loop, s (the issue's budget is 30 s a loop, grid included).
-TIME_LIMIT = 15.0
+TIME_LIMIT = 10.0
 
 
 @dataclass(frozen=True)

@@ -31,8 +31,9 @@ Detection score: the log-likelihood ratio of the Gaussian fits per sample,
     score = 100 ln(SSE(0) / min_{f_s} SSE(f_s))      (>= 0; % of residual variance, roughly)
 
 normalised per sample so that loops of different lengths compare; ``sticky``
-is score > :data:`THRESHOLD` (docs/stiction-id.md: chosen on synthetic loops and the
-development set).  The interval of f_s is the profile-likelihood interval
+is score > :data:`THRESHOLD` for a self-regulating process, > :data:`THRESHOLD_INTEGRATING`
+for an integrating one (docs/stiction-id.md: chosen on stiction-free synthetic loops
+of seeds the synthetic check does not use, and checked on the development set).  The interval of f_s is the profile-likelihood interval
 {f_s : N ln(SSE(f_s) / SSE_min) <= chi2_1(level)} (Wilks, chi-square with one degree of
 freedom; N the samples fitted).  With ``refine`` the grid optimum is refined in
 Pyomo: ``smooth``, the smoothed model (2)-(3) as one NLP (:mod:`mdfpyomo.loopid.pyomo_fit`),
@@ -56,8 +57,11 @@ from scipy.stats import chi2
 from mdfpyomo.loopid.reader import LoopLog
 from mdfpyomo.stiction import law
 
-#: Default detection threshold of the score (docs/stiction-id.md).
+#: Default detection threshold of the score for a self-regulating process (docs/stiction-id.md).
 THRESHOLD = 5.0
+#: That of an integrating process: its stiction-free scores run higher (the fit with
+#: stiction explains part of an integrated load disturbance; docs/stiction-id.md).
+THRESHOLD_INTEGRATING = 10.0
 #: Kinds of process model.
 PROCESS_KINDS = ("fopdt", "integrating")
 #: Refinements of the grid's f_s (IdentConfig.refine).
@@ -83,14 +87,19 @@ class IdentConfig:
         integrated: rho up to 0.995).
     starts : x(-1) - u(0) in units of f_s.
     level : confidence level of the f_s interval.
-    threshold : score above which a loop is sticky.
-    refine : ``none``, or refine f_s in Pyomo: ``smooth`` with the smoothed model
-        (2)-(3) and continuation, ``gdp`` with the disjunctions of model (1) and Gurobi
-        (off by default: docs/stiction-id.md measures their cost and gain).
+    threshold : score above which a loop with a self-regulating process is sticky.
+    threshold_integrating : that for an integrating process.
+    refine : refine the f_s of a loop the grid finds sticky in Pyomo: ``gdp`` (the
+        default) with the disjunctions of model (1) and Gurobi, ``smooth`` with the
+        smoothed model (2)-(3) and continuation, or ``none`` (docs/stiction-id.md
+        measures their cost and gain).
     ar_pv : past PV values among the regressors (an ARX noise model on top of the
         AR(1) whitening).
     process : ``auto`` (by the tag's kind letter, L -> integrating, else by fit),
         ``fopdt`` or ``integrating``.
+    select : how a loop of unknown kind gets its process: ``stiction``, the lower BIC
+        of the two fits with stiction, or ``linear``, that of the fits without
+        (:func:`select_process`; measured in docs/stiction-id.md).
     """
 
     n_fs: int = 240
@@ -103,13 +112,21 @@ class IdentConfig:
     starts: tuple = (-1.0, -0.5, 0.0, 0.5, 1.0)
     level: float = 0.95
     threshold: float = THRESHOLD
-    refine: str = "none"
+    threshold_integrating: float = THRESHOLD_INTEGRATING
+    refine: str = "gdp"
     ar_pv: int = 2
     process: str = "auto"
+    select: str = "stiction"
+
+    def threshold_of(self, process: str) -> float:
+        """The detection threshold for a loop with ``process`` (a PROCESS_KINDS name)."""
+        return self.threshold_integrating if process == "integrating" else self.threshold
 
     def __post_init__(self):
         if self.process not in ("auto",) + PROCESS_KINDS:
             raise ValueError(f"unknown process {self.process!r}")
+        if self.select not in ("stiction", "linear"):
+            raise ValueError(f"unknown process selection {self.select!r}")
         if self.refine not in REFINEMENTS:
             raise ValueError(f"unknown refinement {self.refine!r}; use {', '.join(REFINEMENTS)}")
 
@@ -122,7 +139,7 @@ class Identification:
     ----------
     process : ``fopdt`` or ``integrating``.
     score : detection score (module docstring).
-    sticky : score > threshold.
+    sticky : score > the process's threshold.
     f_s, f_s_lo, f_s_hi : estimate and profile-likelihood interval, % of OP span.
     sse0, sse1 : SSE of the fits without and with stiction.
     params : the fit with stiction: K, a or T_s, d, rho, s0, c.
@@ -332,17 +349,36 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     if np.ptp(y) <= 1e-9 * max(1.0, float(np.abs(y).max())):
         return _never_moved(log, u, span, cfg, t0)
     kind = choose_process(log, cfg)
-    if kind == "by-fit":
+    if kind == "by-fit" and cfg.select == "linear":
         kind = select_process(u, y, log.ts, cfg)
-    fitter = _Fitter(u, y, log.ts, kind, cfg)
-    prof = profile_fs(fitter, float(np.ptp(u)), span, cfg)
-    res = _from_profile(prof, fitter, kind, span, cfg)
+    if kind == "by-fit":
+        # both processes with stiction; the lower BIC of the fits with stiction
+        # (the integrator's c1 costs ln N): a sticky loop's linear fits can
+        # prefer the wrong process (docs/stiction-id.md)
+        fits = {}
+        for k in PROCESS_KINDS:
+            fk = _Fitter(u, y, log.ts, k, cfg)
+            pk = profile_fs(fk, float(np.ptp(u)), span, cfg)
+            fits[k] = (fk, pk, _from_profile(pk, fk, k, span, cfg))
+        bic = {k: r.n * math.log(max(r.sse1, 1e-300)) + (math.log(r.n) if k == "integrating"
+                                                         else 0.0)
+               for k, (_, _, r) in fits.items()}
+        kind = min(PROCESS_KINDS, key=bic.get)
+        fitter, prof, res = fits[kind]
+    else:
+        fitter = _Fitter(u, y, log.ts, kind, cfg)
+        prof = profile_fs(fitter, float(np.ptp(u)), span, cfg)
+        res = _from_profile(prof, fitter, kind, span, cfg)
     if cfg.refine != "none" and res.sticky:
         if cfg.refine == "smooth":
             from mdfpyomo.loopid.pyomo_fit import refine
         else:
             from mdfpyomo.loopid.gdp_fit import refine
-        f_new = refine(res, fitter, cfg)
+        try:
+            f_new = refine(res, fitter, cfg)
+        except Exception as exc:  # the grid's answer stands; the note says why
+            res.notes.append(f"{cfg.refine}: {type(exc).__name__}: {str(exc)[:100]}")
+            f_new = None
         if f_new is not None and f_new > 0:
             # the refinement's f_s and its neighbourhood join the profile, which
             # alone decides f_s, the score and the interval
@@ -371,7 +407,7 @@ def _from_profile(prof: dict, fitter: _Fitter, kind: str, span: float,
     lo, hi_i = profile_interval(fs, sse, n, ib, cfg.level)
     pv_sim, x_sim = fitter.simulate(p1)
     return Identification(
-        process=kind, score=score, sticky=score > cfg.threshold,
+        process=kind, score=score, sticky=score > cfg.threshold_of(kind),
         f_s=100 * fs[ib] / span, f_s_lo=100 * lo / span, f_s_hi=100 * hi_i / span,
         sse0=float(sse0), sse1=float(sse1), params=p1, profile=(100 * fs / span, sse),
         pv_sim=pv_sim, x_sim=x_sim, pv_lin=fitter.simulate(p0)[0], span=span, n=n)

@@ -88,12 +88,13 @@ def _fmt(v, digits: int = 4) -> str:
     return str(v)
 
 
-def write_report(results: list[dict], summary: dict, out: Path, threshold: float) -> None:
+def write_report(results: list[dict], summary: dict, out: Path, cfg) -> None:
     """Write OUT/stiction.csv, OUT/stiction.md and OUT/figures/NAME.png (one per loop).
 
     stiction.csv has exactly :data:`COLUMNS`; a file that could not be used has
     its name, kind ``error`` and empty values (the error is in stiction.md and
-    on stderr).
+    on stderr).  ``cfg`` (an :class:`~mdfpyomo.loopid.identify.IdentConfig`) gives
+    the thresholds that stiction.md states.
     """
     from mdfpyomo.atomic import write_text
     from mdfpyomo.loopid.batch import display_names
@@ -103,7 +104,8 @@ def write_report(results: list[dict], summary: dict, out: Path, threshold: float
     names = display_names([r["path"] for r in results])
     lines = [",".join(COLUMNS)]
     md = ["# Stiction from loop data", "",
-          f"Detection threshold: score > {threshold:g} (docs/stiction-id.md). f_s in % of "
+          f"Detection threshold: score > {cfg.threshold:g} (self-regulating), "
+          f"> {cfg.threshold_integrating:g} (integrating; docs/stiction-id.md). f_s in % of "
           "the OP span, interval: profile likelihood, 95 %.", "",
           "| file | tag | loop kind | process | score | sticky | f_s % | f_s interval % "
           "| method | time s | notes |", "|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -26,7 +26,7 @@ def main() -> None:
     ap.add_argument("--out", required=True)
     ap.add_argument("--loops",
                     default=str(Path(__file__).resolve().parents[3] / "shared" / "loops"))
-    ap.add_argument("--refine", choices=("none", "smooth", "gdp"), default="none",
+    ap.add_argument("--refine", choices=("none", "smooth", "gdp"), default="gdp",
                     help="refine f_s in Pyomo (slow)")
     args = ap.parse_args()
     out = Path(args.out)

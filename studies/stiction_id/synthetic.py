@@ -28,15 +28,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", required=True)
     ap.add_argument("--seeds", type=int, default=2)
-    ap.add_argument("--refine", choices=("none", "smooth", "gdp"), default="none",
+    ap.add_argument("--refine", choices=("none", "smooth", "gdp"), default="gdp",
                     help="refine f_s in Pyomo (slow)")
+    ap.add_argument("--select", choices=("stiction", "linear"), default="stiction",
+                    help="process of a plain CSV by the fits with or without stiction")
     ap.add_argument("--drift", action="store_true",
                     help="random-walk load disturbance instead of the stationary AR(1)")
     ap.add_argument("--fs", type=float, nargs="+", default=F_S)
     args = ap.parse_args()
     out = Path(args.out)
     (out / "loops").mkdir(parents=True, exist_ok=True)
-    cfg = IdentConfig(refine=args.refine)
+    cfg = IdentConfig(refine=args.refine, select=args.select)
     rows = []
     for kind in KINDS:
         for f_s in args.fs:
