@@ -72,7 +72,7 @@ def _window(x: np.ndarray, width: int, start: int) -> int:
 
 
 def build_model(fitter, p: dict, k0: int, width: int, fs_max: float):
-    """The MIQP of the module docstring over samples k0 .. k0 + width - 1.
+    """The MILP of the module docstring over samples k0 .. k0 + width - 1.
 
     Parameters
     ----------
@@ -159,7 +159,7 @@ def _z(x: np.ndarray, kind: str, p: dict, ts: float) -> np.ndarray:
 
 
 def refine(res, fitter, cfg, width: int = WINDOW, time_limit: float = TIME_LIMIT):
-    """The MIQP's f_s for the grid's fit ``res`` (an Identification), OP units, or None.
+    """The MILP's f_s for the grid's fit ``res`` (an Identification), OP units, or None.
 
     None when Gurobi finds nothing; ``res.notes`` says what it did.  The caller
     (:func:`mdfpyomo.loopid.identify.identify`) adds the answer to the profile,

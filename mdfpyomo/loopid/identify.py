@@ -33,12 +33,14 @@ Detection score: the log-likelihood ratio of the Gaussian fits per sample,
 normalised per sample so that loops of different lengths compare; ``sticky``
 is score > :data:`THRESHOLD` for a self-regulating process, > :data:`THRESHOLD_INTEGRATING`
 for an integrating one (docs/stiction-id.md: chosen on stiction-free synthetic loops
-of seeds the synthetic check does not use, and checked on the development set).  The interval of f_s is the profile-likelihood interval
+of seeds the synthetic check does not use, and checked on the development set).  The
+interval of f_s is the profile-likelihood interval
 {f_s : N ln(SSE(f_s) / SSE_min) <= chi2_1(level)} (Wilks, chi-square with one degree of
 freedom; N the samples fitted).  With ``refine`` the grid optimum is refined in
 Pyomo: ``smooth``, the smoothed model (2)-(3) as one NLP (:mod:`mdfpyomo.loopid.pyomo_fit`),
-or ``gdp``, the disjunctions of model (1) with f_s continuous as one MIQP over a window
-(:mod:`mdfpyomo.loopid.gdp_fit`).
+or ``gdp`` (the default), the disjunctions of model (1) with f_s continuous as one MILP
+over a window (:mod:`mdfpyomo.loopid.gdp_fit`); either only proposes an f_s, which joins
+the profile.
 
 A PV that never changes while OP moves is a valve that never slipped
 (:func:`_never_moved`).
