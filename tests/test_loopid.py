@@ -246,3 +246,17 @@ def test_plain_csv_process_is_chosen_with_stiction(tmp_path):
     r = identify(log)
     assert r.process == "integrating"
     assert abs(r.f_s - 2.0) <= 0.3 * 2.0 and r.sticky
+
+
+def test_disjunctive_window_has_the_most_slips():
+    from mdfpyomo.loopid import gdp_fit
+
+    # nine slips before the allowed start, three in samples 60..80
+    x = np.zeros(200)
+    for k in range(1, 10):
+        x[k:] += 1.0
+    for k in (60, 70, 80):
+        x[k:] += 1.0
+    k0 = gdp_fit._window(x, 30, 20)
+    assert 51 <= k0 <= 60
+    assert np.count_nonzero(np.diff(x[k0 - 1:k0 + 30])) == 3

@@ -49,8 +49,10 @@ def test_perfect_flaps_show_no_stiction():
     log = pde_log("perfect", seed=2).drop(columns=["a_c_pos", "a_f_pos"])
     ident = identify_positions(log)
     assert not ident.sticky
-    assert ident.score < 5
-    np.testing.assert_array_equal(ident.positions["a_c"], log["a_c_cmd"].to_numpy())
+    assert ident.score < ident.threshold
+    # the answer is the fit without stiction, K_f and K_T as in nominal.toml's range
+    assert ident.f_s == 0.0 and ident.starts == {"a_c": 0.0, "a_f": 0.0}
+    assert 40 < ident.K_f < 100 and 0.5 < ident.K_T < 2
 
 
 def test_fit_identifies_the_positions_a_log_lacks(tmp_path, sticky_log):

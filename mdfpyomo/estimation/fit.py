@@ -608,7 +608,6 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
     positions = None
     if info is not None and info.positions_missing:
         from mdfpyomo.estimation.positions import fill_positions, identify_positions
-        from mdfpyomo.loopid.identify import THRESHOLD
 
         try:
             positions = identify_positions(df, n_fit, info.filled_outputs)
@@ -731,10 +730,11 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
         if positions.sticky:
             warnings.append(f"the log has no {missing}: they were identified from the commands "
                             f"by model (1) with f_s = {positions.f_s:.3g} % (score "
-                            f"{positions.score:.3g}; 95 % interval {lo:.3g} .. {hi:.3g} %)")
+                            f"{positions.score:.3g}; 95 % profile interval widened to the "
+                            f"slip pattern's bracket: {lo:.3g} .. {hi:.3g} %)")
         else:
             warnings.append(f"the log has no {missing}: no stiction found (score "
-                            f"{positions.score:.3g}, not above {THRESHOLD:g}), the "
+                            f"{positions.score:.3g}, not above {positions.threshold:g}), the "
                             "positions were taken as the commands")
         if positions.sticky and positions.bracket[1] > 2 * max(positions.bracket[0], 1e-9):
             warnings.append(f"the flaps' moves bracket f_s only to {positions.bracket[0]:.3g} .. "

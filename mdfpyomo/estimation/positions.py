@@ -24,15 +24,20 @@ with its own unknown noise variance, the profile is
 
     g(f_s) = min over (s_c, s_f; K_f, K_T) of sqrt(SSE_F SSE_r)
 
-and -2 ln L = 2 N ln g + const (N rows), so:
+and -2 ln L = 2 N ln g + const (N whitened residuals per channel), so:
 
-- score = 100 ln(g(0) / min g), sticky if above ``IdentConfig.threshold``
-  (the per-sample log-likelihood ratio, as for a loop);
-- f_s = the minimiser; its 95 % interval {f_s : 2 N ln(g / g_min) <= 3.84}.
+- score = 100 ln(g(0) / min g), sticky if above ``IdentConfig.threshold``:
+  the two channels' per-row log-likelihood ratios averaged, so on the
+  scale of a loop's score;
+- f_s = the minimiser; its 95 % profile interval {f_s : 2 N ln(g / g_min) <= 3.84}.
 
 One f_s for both flaps, as the paper's 0.5 % and the parameter file's
-``[stiction]`` table.  Rows whose r is not positive and finite (T_in outside
-T_amb..T_hot) or whose outputs were filled are left out.
+``[stiction]`` table.  Both flaps are identified from their commands even
+when one position column is logged (that column is kept, but not used
+here).  Rows whose r is not positive and finite (T_in outside T_amb..T_hot),
+whose outputs were filled or whose command shuts a flap are left out, the
+same rows for every f_s; each channel is whitened by the best AR(1)
+coefficient of ``IdentConfig.rhos``, over pairs of adjacent rows only.
 """
 
 from __future__ import annotations
@@ -65,12 +70,13 @@ class PositionFit:
         Every f_s in it plays the same pattern; the profile can tell them apart
         only through the start positions, so a bracket wider than the profile
         interval is what the log really knows.
-    score : detection score (module docstring); ``sticky`` = score > threshold.
+    score : detection score (module docstring); ``sticky`` = score > ``threshold``.
+        Not sticky: f_s = 0 and the fit's other values are those without stiction.
     starts : per flap, x(-1) - u(0) in units of f_s.
     K_f : kg/s and ``K_T`` (-) of (13)-(14) at the optimum.
     positions : per flap (``a_c``, ``a_f``), the positions of model (1), %.
     rmse : per channel (``F_in`` kg/s, ``ln_r``) at the optimum.
-    n : rows fitted.
+    n : whitened residuals per channel (pairs of adjacent fitted rows).
     wall_s : time of the identification, s.
     """
 
@@ -79,6 +85,7 @@ class PositionFit:
     f_s_hi: float
     score: float
     sticky: bool
+    threshold: float
     bracket: tuple
     starts: dict
     K_f: float
@@ -93,7 +100,8 @@ class PositionFit:
         return {"method": "identified from the commands, F_in and T_in (model (1))",
                 "value": self.f_s, "lower": self.f_s_lo, "upper": self.f_s_hi,
                 "bracket": [b if math.isfinite(b) else None for b in self.bracket],
-                "score": self.score, "sticky": self.sticky, "starts": dict(self.starts),
+                "score": self.score, "sticky": self.sticky, "threshold": self.threshold,
+                "starts": dict(self.starts),
                 "K_f": self.K_f, "K_T": self.K_T, "rmse": dict(self.rmse), "n": self.n,
                 "wall_s": self.wall_s}
 
@@ -120,11 +128,15 @@ class _ChamberFitter:
             rows = [r - 1 for r in skip.get(col, ()) if 1 <= r < n_fit]
             ok[rows] = False
         self.ok = ok
+        # the AR(1) whitening pairs a row with the one before it: only pairs of
+        # adjacent fitted rows (a left-out row breaks the chain)
+        self.pair = np.diff(np.flatnonzero(ok)) == 1
         self.rhos = np.asarray(cfg.rhos, dtype=float)
 
     @property
     def n(self) -> int:
-        return int(self.ok.sum())
+        """Whitened residuals per channel."""
+        return int(self.pair.sum())
 
     def _trajectories(self, f_s: float) -> dict:
         starts = self.cfg.starts if f_s > 0 else (0.0,)
@@ -147,12 +159,13 @@ class _ChamberFitter:
         d = self.ln_r[self.ok] - 0.5 * np.log(ac / af)
         F = self.F_in[self.ok]
         best_F = best_r = (math.inf, math.nan)
+        pr = self.pair
         for rho in self.rhos:
-            gw, Fw = g[1:] - rho * g[:-1], F[1:] - rho * F[:-1]
+            gw, Fw = (g[1:] - rho * g[:-1])[pr], (F[1:] - rho * F[:-1])[pr]
             K_f = float(gw @ Fw / (gw @ gw))
             e = Fw - K_f * gw
             best_F = min(best_F, (float(e @ e), K_f))
-            dw = d[1:] - rho * d[:-1]
+            dw = (d[1:] - rho * d[:-1])[pr]
             ln_K_T = float(dw.mean() / (1.0 - rho))
             e = dw - (1.0 - rho) * ln_K_T
             best_r = min(best_r, (float(e @ e), ln_K_T))
@@ -219,7 +232,7 @@ def identify_positions(df: pd.DataFrame, n_fit: int | None = None, skip: dict | 
         positions[f] = (stick_slip(u, f_s, law.clip(u[0] + chosen["starts"][f] * f_s,
                                                     0.0, 100.0))
                         if f_s > 0 else u.copy())
-    rows = fitter.n - 1
+    rows = fitter.n
     bracket = (0.0, math.inf)
     if sticky:
         from mdfpyomo.estimation.fit import estimate_stiction
@@ -228,12 +241,15 @@ def identify_positions(df: pd.DataFrame, n_fit: int | None = None, skip: dict | 
         seen.update({p: positions[f][:n_fit] for f, (_, p) in FLAPS.items()})
         per_flap = estimate_stiction(pd.DataFrame(seen)).values()
         bracket = (max(b["lower"] for b in per_flap), min(b["upper"] for b in per_flap))
+    # not sticky: the fit without stiction is the answer (f_s 0, its interval's
+    # upper end the profile's), not the best band that the score did not support
     return PositionFit(
-        f_s=float(fs[ib]), f_s_lo=float(lo), f_s_hi=float(hi), bracket=bracket,
-        score=float(score),
-        sticky=bool(sticky), starts=dict(p1["starts"]), K_f=float(p1["K_f"]),
-        K_T=float(p1["K_T"]), positions=positions,
-        rmse={"F_in": math.sqrt(p1["sse_F"] / rows), "ln_r": math.sqrt(p1["sse_r"] / rows)},
+        f_s=float(fs[ib]) if sticky else 0.0, f_s_lo=float(lo) if sticky else 0.0,
+        f_s_hi=float(hi), bracket=bracket, score=float(score), sticky=bool(sticky),
+        threshold=cfg.threshold, starts=dict(chosen["starts"]), K_f=float(chosen["K_f"]),
+        K_T=float(chosen["K_T"]), positions=positions,
+        rmse={"F_in": math.sqrt(chosen["sse_F"] / rows),
+              "ln_r": math.sqrt(chosen["sse_r"] / rows)},
         n=rows, wall_s=time.perf_counter() - t0)
 
 

@@ -61,13 +61,14 @@ class _Band:
 
 
 def _window(x: np.ndarray, width: int, start: int) -> int:
-    """First sample of the ``width`` samples from ``start`` on with the most slips of ``x``."""
+    """First sample of the ``width`` samples from ``start`` (>= 1) on with the most slips of ``x``."""
     n = len(x)
     if n - start <= width:
         return start
     moved = np.concatenate([[0], (np.diff(x) != 0).astype(int)])
     c = np.cumsum(moved)
-    counts = c[start + width - 1:] - np.concatenate([[0], c[start:n - width]])
+    # slips in samples s .. s + width - 1 = c[s + width - 1] - c[s - 1] (start >= 1)
+    counts = c[start + width - 1:] - c[start - 1:n - width]
     return start + int(np.argmax(counts))
 
 

@@ -152,7 +152,8 @@ class Identification:
     span : OP span, OP units.
     n : samples fitted.
     wall_s : time of the identification, s.
-    method : ``grid`` or ``grid+pyomo``.
+    method : ``grid``, ``grid+gdp`` / ``grid+smooth`` (the refinement moved f_s) or
+        ``constant PV``.
     """
 
     process: str
