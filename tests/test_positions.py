@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mdfpyomo.estimation.fit import fit_log
+from mdfpyomo.estimation.fit import FitConfig, fit_log
 from mdfpyomo.estimation.positions import identify_positions
 from mdfpyomo.excitation import make_inputs
 from mdfpyomo.logs import LogError, read_log, write_log
@@ -63,7 +63,10 @@ def test_fit_identifies_the_positions_a_log_lacks(tmp_path, sticky_log):
         read_log(path)
     df, info = read_log(path, positions="optional")
     assert info.positions_missing == ("a_c_pos", "a_f_pos")
-    result = fit_log(df, load_parameters(), info=info)
+    # with a hold-out: the positions are identified on the fitted rows and played on
+    cfg = FitConfig(holdout=0.2)
+    result = fit_log(df, load_parameters(), cfg, info=info)
+    assert len(result.trajectory) == len(df)
     assert result.values["f_s"] == pytest.approx(TRUE_F_S, abs=0.05)
     lo, hi = result.ci95["f_s"]
     assert lo <= TRUE_F_S <= hi
@@ -71,6 +74,6 @@ def test_fit_identifies_the_positions_a_log_lacks(tmp_path, sticky_log):
     assert any("identified from the commands" in w for w in result.warnings)
     # the same log with its positions: the dryer parameters agree to 2 %
     full_df, full_info = read_log(tmp_path / "full.csv")
-    full = fit_log(full_df, load_parameters(), info=full_info)
+    full = fit_log(full_df, load_parameters(), cfg, info=full_info)
     for name in ("K_f", "K_T"):
         assert result.values[name] == pytest.approx(full.values[name], rel=0.02), name
