@@ -34,7 +34,7 @@ def test_band_and_positions_of_sticky_flaps_are_recovered(sticky_log):
     ident = identify_positions(commands_only)
     assert ident.sticky and ident.score > 5
     assert ident.f_s == pytest.approx(TRUE_F_S, abs=0.05)
-    lo, hi = min(ident.f_s_lo, ident.bracket[0]), max(ident.f_s_hi, ident.bracket[1])
+    lo, hi = ident.interval
     assert lo <= TRUE_F_S <= hi
     for flap in ("a_c", "a_f"):
         err = np.abs(ident.positions[flap] - sticky_log[f"{flap}_pos"].to_numpy())

@@ -305,14 +305,35 @@ class FitResult:
 # closed-form starting values
 # ---------------------------------------------------------------------------
 
+def flow_factor(a_c, a_f):
+    """F_in / K_f of (13): 1 - exp(-7.1 (a_c + a_f) / 100), for positions in % (-)."""
+    return 1.0 - np.exp(-7.1 * (np.asarray(a_c) + np.asarray(a_f)) / 100.0)
+
+
+def mixing_ratio(df: pd.DataFrame) -> np.ndarray:
+    """F_hot / F_amb of each row from the mixing chamber's energy balance (4)-(6) (-).
+
+    r(k) = (H(T_in) - H(T_amb)) / (H(T_hot) - H(T_in)), the disturbances of row
+    k and T_in of row k + 1 (the output at t_k+1 of the inputs of row k): one
+    value per row but the last; NaN or inf where T_in is not between T_amb and
+    T_hot.  (14) says r = K_T sqrt(a_c / a_f).
+    """
+    W = df["W_amb"].to_numpy(dtype=float)[:-1]
+    H_amb = properties.enthalpy(df["T_amb"].to_numpy(dtype=float)[:-1], W)
+    H_hot = properties.enthalpy(df["T_hot"].to_numpy(dtype=float)[:-1], W)
+    H_in = properties.enthalpy(df["T_in"].to_numpy(dtype=float)[1:], W)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (H_in - H_amb) / (H_hot - H_in)
+
+
 def initial_guess(df: pd.DataFrame, params: Parameters) -> dict[str, float]:
     """Closed-form estimates of K_f and K_T from the mixing-chamber laws.
 
     (13) gives K_f = F_in / (1 - exp(-7.1 (a_c + a_f)/100)); (4)-(5) give the
-    hot/ambient ratio r = (H(T_in) - H(T_amb)) / (H(T_hot) - H(T_in)) and
-    (14) K_T = r / sqrt(a_c / a_f).  Each is the median over the rows, the
-    output at t_k using the inputs of row k-1.  Falls back to the values in
-    ``params`` where the data give nothing finite.
+    hot/ambient ratio r = (H(T_in) - H(T_amb)) / (H(T_hot) - H(T_in))
+    (:func:`mixing_ratio`) and (14) K_T = r / sqrt(a_c / a_f).  Each is the
+    median over the rows, the output at t_k using the inputs of row k-1.
+    Falls back to the values in ``params`` where the data give nothing finite.
 
     Returns
     -------
@@ -320,13 +341,10 @@ def initial_guess(df: pd.DataFrame, params: Parameters) -> dict[str, float]:
     """
     ac = df["a_c_pos"].to_numpy()[:-1]
     af = df["a_f_pos"].to_numpy()[:-1]
-    W = df["W_amb"].to_numpy()[:-1]
-    T_amb, T_hot = df["T_amb"].to_numpy()[:-1], df["T_hot"].to_numpy()[:-1]
-    F_in, T_in = df["F_in"].to_numpy()[1:], df["T_in"].to_numpy()[1:]
+    F_in = df["F_in"].to_numpy()[1:]
+    r = mixing_ratio(df)
     with np.errstate(divide="ignore", invalid="ignore"):
-        K_f = F_in / (1 - np.exp(-7.1 * (ac + af) / 100))
-        H_in = properties.enthalpy(T_in, W)
-        r = (H_in - properties.enthalpy(T_amb, W)) / (properties.enthalpy(T_hot, W) - H_in)
+        K_f = F_in / flow_factor(ac, af)
         K_T = r / np.sqrt(ac / af)
     out = {}
     for name, v, lo, hi in (("K_f", K_f, 1.0, 500.0), ("K_T", K_T, 0.01, 100.0)):
@@ -719,27 +737,26 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
                                 "determine it (fix it with --fix)")
     if positions is not None:
         stiction = {"identified": positions.as_dict()}
-        lo = min(positions.f_s_lo, positions.bracket[0])
-        hi = max(positions.f_s_hi, positions.bracket[1])
+        missing = " and ".join(info.positions_missing)
         if positions.sticky:
-            # a log that shows no stiction leaves the parameter file's f_s alone
+            lo, hi = positions.interval
             values["f_s"] = positions.f_s
             cov.std["f_s"] = None
             cov.ci95["f_s"] = [lo, hi]
-        missing = " and ".join(info.positions_missing)
-        if positions.sticky:
             warnings.append(f"the log has no {missing}: they were identified from the commands "
                             f"by model (1) with f_s = {positions.f_s:.3g} % (score "
                             f"{positions.score:.3g}; 95 % profile interval widened to the "
                             f"slip pattern's bracket: {lo:.3g} .. {hi:.3g} %)")
+            b_lo, b_hi = positions.bracket
+            if b_hi > 2 * max(b_lo, 1e-9):
+                warnings.append(f"the flaps' moves bracket f_s only to {b_lo:.3g} .. "
+                                f"{b_hi:.3g} %: no command change fell between "
+                                "(small command moves would pin it down)")
         else:
+            # a log that shows no stiction leaves the parameter file's f_s alone
             warnings.append(f"the log has no {missing}: no stiction found (score "
                             f"{positions.score:.3g}, not above {positions.threshold:g}), the "
                             "positions were taken as the commands")
-        if positions.sticky and positions.bracket[1] > 2 * max(positions.bracket[0], 1e-9):
-            warnings.append(f"the flaps' moves bracket f_s only to {positions.bracket[0]:.3g} .. "
-                            f"{positions.bracket[1]:.3g} %: no command change fell between "
-                            "(small command moves would pin it down)")
     elif "f_s" in cfg.params:
         stiction = estimate_stiction(df.iloc[:n_fit])
         seen = [s for s in stiction.values() if s["value"] is not None]

@@ -49,12 +49,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from mdfpyomo import properties
-from mdfpyomo.loopid.identify import IdentConfig, profile_fs, profile_interval, stick_slip
+from mdfpyomo.estimation.fit import estimate_stiction, flow_factor, mixing_ratio
+from mdfpyomo.logs import POSITION_OF
+from mdfpyomo.loopid.identify import IdentConfig, profile_fs, profile_optimum, stick_slip
 from mdfpyomo.stiction import law
 
-#: The log's position column of each flap and its command column.
-FLAPS = {"a_c": ("a_c_cmd", "a_c_pos"), "a_f": ("a_f_cmd", "a_f_pos")}
+#: Per flap (``a_c``, ``a_f``), its command column and its position column.
+FLAPS = {cmd.removesuffix("_cmd"): (cmd, pos) for cmd, pos in POSITION_OF.items()}
 
 
 @dataclass
@@ -95,6 +96,11 @@ class PositionFit:
     n: int = 0
     wall_s: float = 0.0
 
+    @property
+    def interval(self) -> tuple[float, float]:
+        """(lo, hi), %: the profile interval widened to ``bracket``."""
+        return min(self.f_s_lo, self.bracket[0]), max(self.f_s_hi, self.bracket[1])
+
     def as_dict(self) -> dict:
         """JSON-friendly summary (without the position series)."""
         return {"method": "identified from the commands, F_in and T_in (model (1))",
@@ -112,12 +118,8 @@ class _ChamberFitter:
     def __init__(self, df: pd.DataFrame, n_fit: int, skip: dict, cfg: IdentConfig):
         self.cfg = cfg
         self.cmd = {f: df[c].to_numpy(dtype=float)[:n_fit] for f, (c, _) in FLAPS.items()}
-        W = df["W_amb"].to_numpy(dtype=float)[:n_fit - 1]
-        H_amb = properties.enthalpy(df["T_amb"].to_numpy(dtype=float)[:n_fit - 1], W)
-        H_hot = properties.enthalpy(df["T_hot"].to_numpy(dtype=float)[:n_fit - 1], W)
-        H_in = properties.enthalpy(df["T_in"].to_numpy(dtype=float)[1:n_fit], W)
         with np.errstate(divide="ignore", invalid="ignore"):
-            self.ln_r = np.log((H_in - H_amb) / (H_hot - H_in))
+            self.ln_r = np.log(mixing_ratio(df.iloc[:n_fit]))
         self.F_in = df["F_in"].to_numpy(dtype=float)[1:n_fit]
         ok = np.isfinite(self.ln_r) & np.isfinite(self.F_in)
         # a shut flap has no ratio (14): such rows are left out whatever f_s
@@ -155,7 +157,7 @@ class _ChamberFitter:
         ac, af = a_c[:-1][self.ok], a_f[:-1][self.ok]
         if ac.min() <= 0 or af.min() <= 0:
             return math.inf, math.inf, math.nan, math.nan
-        g = 1.0 - np.exp(-7.1 * (ac + af) / 100.0)
+        g = flow_factor(ac, af)
         d = self.ln_r[self.ok] - 0.5 * np.log(ac / af)
         F = self.F_in[self.ok]
         best_F = best_r = (math.inf, math.nan)
@@ -216,13 +218,8 @@ def identify_positions(df: pd.DataFrame, n_fit: int | None = None, skip: dict | 
     if ptp <= 0:
         raise ValueError("the flap commands never change: the log cannot show stiction")
     prof = profile_fs(fitter, ptp, 100.0, cfg)
-    keys = sorted(prof)
-    g = np.array([prof[k][0] for k in keys])
-    fs = np.array(keys)
-    ib = int(np.argmin(g))
-    g0, g1, p1 = g[0], g[ib], prof[keys[ib]][1]
-    score = 100.0 * math.log(g0 / g1) if g1 > 0 else math.inf
-    lo, hi = profile_interval(fs, g, 2 * fitter.n, ib, cfg.level)
+    fs, _, ib, score, lo, hi = profile_optimum(prof, 2 * fitter.n, cfg.level)
+    p1 = prof[fs[ib]][1]
     sticky = score > cfg.threshold
     chosen = p1 if sticky else prof[0.0][1]
     positions = {}
@@ -235,8 +232,6 @@ def identify_positions(df: pd.DataFrame, n_fit: int | None = None, skip: dict | 
     rows = fitter.n
     bracket = (0.0, math.inf)
     if sticky:
-        from mdfpyomo.estimation.fit import estimate_stiction
-
         seen = {c: df[c].to_numpy(dtype=float)[:n_fit] for c, _ in FLAPS.values()}
         seen.update({p: positions[f][:n_fit] for f, (_, p) in FLAPS.items()})
         per_flap = estimate_stiction(pd.DataFrame(seen)).values()

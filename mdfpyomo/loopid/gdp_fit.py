@@ -42,6 +42,7 @@ from dataclasses import dataclass
 import numpy as np
 import pyomo.environ as pyo
 
+from mdfpyomo.loopid.identify import _response
 from mdfpyomo.stiction import mip
 
 #: Samples of the window (the Gurobi licence's size limit, module docstring).
@@ -91,7 +92,7 @@ def build_model(fitter, p: dict, k0: int, width: int, fs_max: float):
     c1 = theta[2] if kind == "integrating" else 0.0
     phi = theta[nb:]
     x_grid = fitter.simulate(p)[1]
-    z_grid = _z(x_grid, kind, p, ts)
+    z_grid = _response(x_grid, kind, p["lag"], d, ts)
     lo = float(min(u.min(), x_grid.min())) - fs_max
     hi = float(max(u.max(), x_grid.max())) + fs_max
     m = pyo.ConcreteModel()
@@ -152,19 +153,13 @@ def build_model(fitter, p: dict, k0: int, width: int, fs_max: float):
     return m
 
 
-def _z(x: np.ndarray, kind: str, p: dict, ts: float) -> np.ndarray:
-    """z of the grid's fit (the regressor of :mod:`mdfpyomo.loopid.identify`, dead time in)."""
-    from mdfpyomo.loopid.identify import _response
-
-    return _response(x, kind, p["lag"], int(p["d"]), ts)
-
-
 def refine(res, fitter, cfg, width: int = WINDOW, time_limit: float = TIME_LIMIT):
     """The MILP's f_s for the grid's fit ``res`` (an Identification), OP units, or None.
 
     None when Gurobi finds nothing; ``res.notes`` says what it did.  The caller
     (:func:`mdfpyomo.loopid.identify.identify`) adds the answer to the profile,
-    so it replaces the grid's f_s only if the exact SSE there is lower.
+    so it replaces the grid's f_s only if the exact SSE there is lower; it also
+    notes a solver or licence error that this raises, and keeps the grid's f_s.
     """
     from pyomo.contrib.solver.common.factory import SolverFactory
 
@@ -172,17 +167,12 @@ def refine(res, fitter, cfg, width: int = WINDOW, time_limit: float = TIME_LIMIT
 
     t0 = time.perf_counter()
     p = res.params
-    x_grid = fitter.simulate(p)[1]
-    k0 = _window(x_grid, min(width, len(fitter.u) - fitter.skip - 1), fitter.skip + 1)
+    # res.x_sim: the grid's positions, simulated from p
+    k0 = _window(res.x_sim, min(width, len(fitter.u) - fitter.skip - 1), fitter.skip + 1)
     fs_max = max(3.0 * p["f_s"], 1e-6)
     m = build_model(fitter, p, k0, min(width, len(fitter.u) - k0), fs_max)
-    opt = SolverFactory("gurobi_direct")
-    try:
-        status, incumbent, bound, found = solve_mip(opt, m, time_limit,
-                                                    {"OutputFlag": 0, "Threads": 1}, True)
-    except Exception as exc:  # a licence or size error is Gurobi's, not the loop's
-        res.notes.append(f"gdp: {type(exc).__name__}: {str(exc).splitlines()[0][:100]}")
-        return None
+    status, incumbent, bound, found = solve_mip(SolverFactory("gurobi_direct"), m, time_limit,
+                                                {"OutputFlag": 0, "Threads": 1}, True)
     if not found:
         res.notes.append(f"gdp: no incumbent ({status})")
         return None

@@ -354,24 +354,24 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     kind = choose_process(log, cfg)
     if kind == "by-fit" and cfg.select == "linear":
         kind = select_process(u, y, log.ts, cfg)
+
+    def identify_as(k: str):
+        fk = _Fitter(u, y, log.ts, k, cfg)
+        pk = profile_fs(fk, float(np.ptp(u)), span, cfg)
+        return fk, pk, _from_profile(pk, fk, k, span, cfg)
+
     if kind == "by-fit":
         # both processes with stiction; the lower BIC of the fits with stiction
         # (the integrator's c1 costs ln N): a sticky loop's linear fits can
         # prefer the wrong process (docs/stiction-id.md)
-        fits = {}
-        for k in PROCESS_KINDS:
-            fk = _Fitter(u, y, log.ts, k, cfg)
-            pk = profile_fs(fk, float(np.ptp(u)), span, cfg)
-            fits[k] = (fk, pk, _from_profile(pk, fk, k, span, cfg))
+        fits = {k: identify_as(k) for k in PROCESS_KINDS}
         bic = {k: r.n * math.log(max(r.sse1, 1e-300)) + (math.log(r.n) if k == "integrating"
                                                          else 0.0)
                for k, (_, _, r) in fits.items()}
         kind = min(PROCESS_KINDS, key=bic.get)
         fitter, prof, res = fits[kind]
     else:
-        fitter = _Fitter(u, y, log.ts, kind, cfg)
-        prof = profile_fs(fitter, float(np.ptp(u)), span, cfg)
-        res = _from_profile(prof, fitter, kind, span, cfg)
+        fitter, prof, res = identify_as(kind)
     if cfg.refine != "none" and res.sticky:
         if cfg.refine == "smooth":
             from mdfpyomo.loopid.pyomo_fit import refine
@@ -379,8 +379,9 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
             from mdfpyomo.loopid.gdp_fit import refine
         try:
             f_new = refine(res, fitter, cfg)
-        except Exception as exc:  # the grid's answer stands; the note says why
-            res.notes.append(f"{cfg.refine}: {type(exc).__name__}: {str(exc)[:100]}")
+        except Exception as exc:  # a solver, licence or model error: the grid's answer stands
+            first = (str(exc).splitlines() or [""])[0]
+            res.notes.append(f"{cfg.refine}: {type(exc).__name__}: {first[:100]}")
             f_new = None
         if f_new is not None and f_new > 0:
             # the refinement's f_s and its neighbourhood join the profile, which
@@ -400,14 +401,9 @@ def _from_profile(prof: dict, fitter: _Fitter, kind: str, span: float,
                   cfg: IdentConfig) -> Identification:
     """The Identification that the profile ``prof`` (f_s -> (SSE, params)) gives."""
     sse0, p0 = prof[0.0]
-    keys = sorted(prof)
-    sse = np.array([prof[k][0] for k in keys])
-    fs = np.array(keys)
-    ib = int(np.argmin(sse))
-    sse1, p1 = sse[ib], prof[keys[ib]][1]
     n = fitter.n
-    score = 100.0 * math.log(sse0 / sse1) if sse1 > 0 else math.inf
-    lo, hi_i = profile_interval(fs, sse, n, ib, cfg.level)
+    fs, sse, ib, score, lo, hi_i = profile_optimum(prof, n, cfg.level)
+    sse1, p1 = sse[ib], prof[fs[ib]][1]
     pv_sim, x_sim = fitter.simulate(p1)
     return Identification(
         process=kind, score=score, sticky=score > cfg.threshold_of(kind),
@@ -482,6 +478,23 @@ def profile_fs(fitter, ptp: float, span: float, cfg: IdentConfig) -> dict:
         for f in np.geomspace(lo_n, hi_n, 13)[1:-1]:
             prof[float(f)] = fitter.best(float(f))
     return prof
+
+
+def profile_optimum(prof: dict, n: int, level: float):
+    """The optimum of a profile ``prof`` (f_s -> (SSE, params), f_s = 0 included).
+
+    Returns
+    -------
+    (fs, sse, ib, score, lo, hi): the profile as sorted arrays, the index of its
+    minimum, the score 100 ln(SSE(0) / SSE_min) and the interval of
+    :func:`profile_interval` with ``n`` samples at ``level``.
+    """
+    fs = np.array(sorted(prof))
+    sse = np.array([prof[f][0] for f in fs])
+    ib = int(np.argmin(sse))
+    score = 100.0 * math.log(prof[0.0][0] / sse[ib]) if sse[ib] > 0 else math.inf
+    lo, hi = profile_interval(fs, sse, n, ib, level)
+    return fs, sse, ib, score, lo, hi
 
 
 def profile_interval(fs, sse, n, ib, level):

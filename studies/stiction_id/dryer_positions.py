@@ -13,7 +13,6 @@ the plant's logged ones.  Prints a Markdown table and writes ``OUT.csv``.
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 import numpy as np
@@ -38,8 +37,7 @@ def main() -> None:
             perfect = "perfect" in path.parts
             agree = min(float(np.mean(np.abs(ident.positions[f] - df[f"{f}_pos"]) < 0.01))
                         for f in ("a_c", "a_f"))
-            lo = min(ident.f_s_lo, ident.bracket[0])
-            hi = max(ident.f_s_hi, ident.bracket[1])
+            lo, hi = ident.interval
             true = 0.0 if perfect else PLANT_F_S
             rows.append({"log": str(path.parent.relative_to(Path(folder).parent)),
                          "f_s_true": true, "score": ident.score, "sticky": ident.sticky,
