@@ -21,15 +21,28 @@ file's other values; it needs exactly one identified loop.
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 from pathlib import Path
 
 from mdfpyomo.options import add_quiet, number
 from mdfpyomo.parameters import ParameterError
+from mdfpyomo.paths import PathError
 
 #: Files the command writes into its --out folder.
 FILES = ("stiction.csv", "stiction.md")
+
+
+def _workers(text: str) -> int:
+    """--workers: a count of processes, 0 or more (0: everything in this process)."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"--workers must be 0 or more, got {n}")
+    return n
 
 
 def add_parser(subparsers) -> None:
@@ -50,7 +63,7 @@ def add_parser(subparsers) -> None:
                    help=f"report folder: {', '.join(FILES)}, figures/ (created if missing; "
                         "default ./stiction)")
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=None, metavar="N",
+    where.add_argument("--workers", type=_workers, default=None, metavar="N",
                        help="processes of the local dask cluster (default: min(files, "
                             "CPUs)); 0 runs everything in this process")
     where.add_argument("--scheduler", metavar="ADDRESS", default=None,
@@ -76,19 +89,18 @@ def add_parser(subparsers) -> None:
 
 def run(args) -> int:
     """Run the sub-command; returns the exit code."""
-    from mdfpyomo.cli import UsageError
     from mdfpyomo.loopid.batch import expand_paths, run_files
     from mdfpyomo.loopid.identify import IdentConfig
     from mdfpyomo.loopid.report import write_report
 
-    if args.workers is not None and args.workers < 0:
-        raise UsageError(f"--workers must be 0 or more, got {args.workers}")
+    # PathError: the one-line error of mdfpyomo.cli (not its UsageError, which
+    # would make mdfpyomo.cli and this module import each other)
     for p in args.paths:
         if not Path(p).exists():
-            raise UsageError(f"{p}: no such file or folder")
+            raise PathError(f"{p}: no such file or folder")
     files = expand_paths(args.paths)
     if not files:
-        raise UsageError(f"{', '.join(args.paths)}: no loop files (*.txt, *.csv, *.tsv)")
+        raise PathError(f"{', '.join(args.paths)}: no loop files (*.txt, *.csv, *.tsv)")
     out = Path(args.out)
     cfg_kw = {"process": args.process, "refine": args.refine}
     if args.threshold is not None:

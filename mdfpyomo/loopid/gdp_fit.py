@@ -4,12 +4,13 @@ The grid of :mod:`mdfpyomo.loopid.identify` tries 251 values of f_s; between
 two of them a different slip sequence, and so a lower SSE, may hide (the
 profile of the exact model (1) is piecewise constant and its dips are narrow).
 This module asks the question with f_s a continuous unknown.  With the grid's
-process fit held (lag a, dead time d, noise rho, gain K, c0, c1, phi) the
+process fit held (lag a, dead time d, noise rho, gain K, c0, c1, phi, and the
+disturbance estimate D gamma of :mod:`mdfpyomo.loopid.model`) the
 predicted PV is linear in the valve positions x, so over the samples
 k0..k0+W-1::
 
     min over f_s, x, y   sum_k |e(k)|,   e(k) = r(k) - rho r(k-1)
-    r(k)  = PV(k) - K z(k) - c0 - c1 k/N - phi_1 PV(k-1) - phi_2 PV(k-2)
+    r(k)  = PV(k) - K z(k) - c0 - c1 k/N - phi_1 PV(k-1) - phi_2 PV(k-2) - D(k) gamma
     z(k)  = a z(k-1) + (1 - a) x(k-1-d)   (FOPDT; integrator: z(k-1) + ts (x(k-1-d) - x(0)))
     [ stuck: |u(k) - x(k-1)| <= f_s, x(k) = x(k-1) ]  v  [ up: u(k) - x(k-1) >= f_s + eps,
     x(k) = u(k) ]  v  [ down: u(k) - x(k-1) <= -f_s - eps, x(k) = u(k) ]      (1)
@@ -42,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 import pyomo.environ as pyo
 
-from mdfpyomo.loopid.identify import _response
+from mdfpyomo.loopid.model import response
 from mdfpyomo.stiction import mip
 
 #: Samples of the window (the Gurobi licence's size limit, module docstring).
@@ -92,7 +93,10 @@ def build_model(fitter, p: dict, k0: int, width: int, fs_max: float):
     c1 = theta[2] if kind == "integrating" else 0.0
     phi = theta[nb:]
     x_grid = fitter.simulate(p)[1]
-    z_grid = _response(x_grid, kind, p["lag"], d, ts)
+    z_grid = response(x_grid, kind, p["lag"], d, ts)
+    # the disturbance estimate (load, oscillation) of the grid's fit, held as the process is
+    gamma = np.asarray(p.get("dist", []), dtype=float)
+    dist = fitter.D @ gamma if len(gamma) else np.zeros(n)
     lo = float(min(u.min(), x_grid.min())) - fs_max
     hi = float(max(u.max(), x_grid.max())) + fs_max
     m = pyo.ConcreteModel()
@@ -116,7 +120,7 @@ def build_model(fitter, p: dict, k0: int, width: int, fs_max: float):
     z = {k0 - 1: float(z_grid[k0 - 1]) if k0 else float(z_grid[0])}
     for k in ks:
         xd = x_at(k - 1 - d)
-        # as identify._response: the integrator's z counts from the first position
+        # as model.response: the integrator's z counts from the first position
         z[k] = ((a * z[k - 1] + (1 - a) * xd) if kind == "fopdt"
                 else z[k - 1] + ts * (xd - float(x_grid[0])))
     m.z = pyo.Expression(ks, rule=lambda m, k: z[k])
@@ -124,7 +128,7 @@ def build_model(fitter, p: dict, k0: int, width: int, fs_max: float):
     def r(k):
         past = sum(phi[i - 1] * (y[k - i] if k - i >= 0 else y[0]) for i in range(1, len(phi) + 1))
         zk = m.z[k] if k in m.z else float(z_grid[k])
-        return y[k] - K * zk - c0 - c1 * (k / n) - past
+        return y[k] - K * zk - c0 - c1 * (k / n) - past - float(dist[k])
 
     first = max(k0, fitter.skip + 1)
     m.fitted = pyo.Set(initialize=[k for k in ks if k >= first])

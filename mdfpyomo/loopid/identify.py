@@ -53,11 +53,10 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.signal import lfilter
 from scipy.stats import chi2
 
+from mdfpyomo.loopid.model import disturbance_basis, oscillation_frequency, response, stick_slip
 from mdfpyomo.loopid.reader import LoopLog
-from mdfpyomo.stiction import law
 
 #: Default detection threshold of the score for a self-regulating process (docs/stiction-id.md).
 THRESHOLD = 5.0
@@ -119,6 +118,8 @@ class IdentConfig:
     ar_pv: int = 2
     process: str = "auto"
     select: str = "stiction"
+    load_terms: int = 0
+    oscillation: bool = False
 
     def threshold_of(self, process: str) -> float:
         """The detection threshold for a loop with ``process`` (a PROCESS_KINDS name)."""
@@ -188,31 +189,6 @@ def op_span(op: np.ndarray) -> tuple[float, float]:
     return float(op.min()), float(max(np.ptp(op), 1e-9))
 
 
-def stick_slip(u: np.ndarray, f_s: float, x0: float) -> np.ndarray:
-    """Model (1) played over the commands ``u`` from position ``x0`` (OP units).
-
-    Each step is :func:`mdfpyomo.stiction.law.stick_slip`, the law the
-    plant and the controllers share (its strict ``>`` keeps a command
-    exactly f_s away stuck).  OP is already within its span: no clipping.
-    """
-    x = np.empty_like(u)
-    pos = x0
-    for k, uk in enumerate(u):
-        pos = law.stick_slip(uk, pos, f_s)
-        x[k] = pos
-    return x
-
-
-def _response(x: np.ndarray, kind: str, lag: float, d: int, ts: float) -> np.ndarray:
-    """z of the module docstring for the position x (steady start)."""
-    xd = np.concatenate([np.full(d + 1, x[0]), x[:len(x) - d - 1]])
-    if kind == "fopdt":
-        a = math.exp(-1.0 / lag)
-        z, _ = lfilter([1 - a], [1, -a], xd - x[0], zi=[0.0])
-        return z + x[0]
-    return np.cumsum(xd - x[0]) * ts
-
-
 def _regressors(z: np.ndarray, kind: str) -> np.ndarray:
     n = len(z)
     cols = [z, np.ones(n)]
@@ -222,92 +198,141 @@ def _regressors(z: np.ndarray, kind: str) -> np.ndarray:
 
 
 class _Fitter:
-    """The inner fit at one f_s: min over s0, lag, d, rho of the whitened SSE."""
+    """The inner fit at one f_s: min over s0, lag, d, rho of the whitened SSE.
 
-    def __init__(self, u, y, ts, kind, cfg: IdentConfig):
+    The regressors every (lag, d) shares (1, k / n, the past PVs, the
+    disturbance basis D) are profiled out in closed form (Frisch-Waugh on the
+    Gram matrices): with W = [shared columns, PV] and its lag W', the whitened
+    Gram matrix is G11 - rho (G10 + G01) + rho^2 G00, and each combo's fit is
+    the one-column regression of PV on its z once the shared columns are
+    projected out.
+    """
+
+    def __init__(self, u, y, ts, kind, cfg: IdentConfig, D: np.ndarray | None = None):
         self.u, self.y, self.ts, self.kind, self.cfg = u, y, ts, kind, cfg
         self.rhos = np.asarray(cfg.rhos if kind == "fopdt" else cfg.rhos_integrating,
                                dtype=float)
         self.skip = max(cfg.delays) + 1
         self.lags = cfg.lags if kind == "fopdt" else (math.inf,)
+        self.D = np.empty((len(y), 0)) if D is None else D
+        F = self._fixed()
+        self._F1, self._F0 = F[self.skip + 1:], F[self.skip:-1]
+        F1, F0 = self._F1, self._F0
+        q = F.shape[1] - 1
+        self._shared = []
+        for rho in self.rhos:
+            Fw = F1 - rho * F0
+            G = Fw.T @ Fw
+            Gff, gfy = G[:q, :q], G[:q, q]
+            M = np.linalg.pinv(Gff, rcond=1e-12)
+            w = M @ gfy
+            self._shared.append((M, w, float(G[q, q] - gfy @ w)))
 
-    def best(self, f_s: float):
-        """(sse, params) of the best fit with band f_s (OP units)."""
-        best = (math.inf, None)
+    def best(self, f_s: float, f_d: float = 0.0):
+        """(sse, params) of the best fit with static band f_s (and He's f_d), OP units."""
+        best = (math.inf, None, None)
         starts = self.cfg.starts if f_s > 0 else (0.0,)
         for s0 in starts:
-            x = stick_slip(self.u, f_s, self.u[0] + s0 * f_s) if f_s > 0 else self.u
-            sse, theta = self._fit_all(x)
+            x = self.positions(f_s, s0, f_d)
+            sse = self._fit_all(x)
             r, j = np.unravel_index(int(np.argmin(sse)), sse.shape)
             if sse[r, j] < best[0]:
-                lag, d = self.combos[j]
-                best = (float(sse[r, j]), {"s0": s0, "lag": lag, "d": d,
-                                           "rho": float(self.rhos[r]),
-                                           "theta": theta[r, j].tolist(), "f_s": f_s})
-        return best
+                best = (float(sse[r, j]), (s0, r, j), x)
+        sse, (s0, r, j), x = best
+        lag, d = self.combos[j]
+        theta = self._theta(x, lag, d, float(self.rhos[r]))
+        nb = 2 if self.kind == "fopdt" else 3
+        nt = nb + self.cfg.ar_pv
+        p = {"s0": s0, "lag": lag, "d": d, "rho": float(self.rhos[r]),
+             "theta": theta[:nt].tolist(), "dist": theta[nt:].tolist(), "f_s": f_s,
+             "K": float(theta[0]), "c0": float(theta[1])}
+        if f_d:
+            p["f_d"] = f_d
+        return sse, p
+
+    def positions(self, f_s: float, s0: float, f_d: float = 0.0) -> np.ndarray:
+        """The valve positions for band f_s (He's f_d) from x(-1) = u(0) + s0 f_s, OP units."""
+        if f_s <= 0:
+            return self.u.copy()
+        return stick_slip(self.u, f_s, self.u[0] + s0 * f_s, f_d)
 
     @property
     def combos(self) -> list:
         return [(lag, d) for lag in self.lags for d in self.cfg.delays]
 
-    def _fit_all(self, x: np.ndarray):
-        """Whitened least squares for every (lag, d) and rho at once: sse[rho, combo].
-
-        With W = [z(k), 1, (k / n), y(k)] and W' its lag the whitened data are
-        W - rho W'; their Gram matrix is G11 - rho (G10 + G01) + rho^2 G00, so one
-        product of the stacked columns of every (lag, d) serves all of them.
-        """
-        n, skip = len(self.y), self.skip
+    def _z(self, x: np.ndarray) -> np.ndarray:
+        """z of every (lag, d), one column each (N x combos)."""
+        n = len(self.y)
         cols = []
         for lag in self.lags:
-            z_0 = _response(x, self.kind, lag, 0, self.ts)
+            z_0 = response(x, self.kind, lag, 0, self.ts)
             for d in self.cfg.delays:
                 # a dead time shifts the steady-start response
                 cols.append(np.concatenate([np.full(d, z_0[0]), z_0[:n - d]]) if d else z_0)
-        Z = np.column_stack(cols)
-        F = self._fixed()
-        Z1, Z0, F1, F0 = Z[skip + 1:], Z[skip:-1], F[skip + 1:], F[skip:-1]
-        J, q = Z.shape[1], F.shape[1]
-        m = 1 + q
-        # the blocks of each combo's Gram matrix, without forming the others' products
-        G11, G10, G00 = (np.empty((J, m, m)) for _ in range(3))
-        G11[:, 0, 0] = np.einsum("nj,nj->j", Z1, Z1)
-        G10[:, 0, 0] = np.einsum("nj,nj->j", Z1, Z0)
-        G00[:, 0, 0] = np.einsum("nj,nj->j", Z0, Z0)
-        G11[:, 0, 1:] = Z1.T @ F1
-        G11[:, 1:, 0] = G11[:, 0, 1:]
-        G00[:, 0, 1:] = Z0.T @ F0
-        G00[:, 1:, 0] = G00[:, 0, 1:]
-        G10[:, 0, 1:] = Z1.T @ F0
-        G10[:, 1:, 0] = Z0.T @ F1
-        G11[:, 1:, 1:] = F1.T @ F1
-        G10[:, 1:, 1:] = F1.T @ F0
-        G00[:, 1:, 1:] = F0.T @ F0
-        r = self.rhos[:, None, None, None]
-        Gr = G11[None] - r * (G10 + G10.transpose(0, 2, 1))[None] + r ** 2 * G00[None]
-        p = q                          # regressors: z and the fixed columns but y
-        A, b, yy = Gr[..., :p, :p], Gr[..., :p, p], Gr[..., p, p]
-        ridge = 1e-12 * np.trace(A, axis1=-2, axis2=-1)[..., None, None] * np.eye(p)
-        theta = np.linalg.solve(A + ridge, b[..., None])[..., 0]
-        sse = yy - np.einsum("rjp,rjp->rj", theta, b)
-        return np.maximum(sse, 0.0), theta
+        return np.column_stack(cols)
+
+    def _fit_all(self, x: np.ndarray) -> np.ndarray:
+        """Whitened SSE for every rho and (lag, d): sse[rho, combo] (class docstring)."""
+        Z = self._z(x)
+        Z1, Z0 = Z[self.skip + 1:], Z[self.skip:-1]
+        F1, F0 = self._F1, self._F0
+        q = F1.shape[1] - 1
+        z11 = np.einsum("nj,nj->j", Z1, Z1)
+        z10 = np.einsum("nj,nj->j", Z1, Z0)
+        z00 = np.einsum("nj,nj->j", Z0, Z0)
+        c11, c00 = Z1.T @ F1, Z0.T @ F0
+        c10 = Z1.T @ F0 + Z0.T @ F1
+        sse = np.empty((len(self.rhos), Z.shape[1]))
+        for i, rho in enumerate(self.rhos):
+            M, w, yy = self._shared[i]
+            zz = z11 - 2 * rho * z10 + rho ** 2 * z00
+            zF = c11 - rho * c10 + rho ** 2 * c00
+            zf, zy = zF[:, :q], zF[:, q]
+            num = zy - zf @ w
+            den = zz - np.einsum("jp,jp->j", zf @ M, zf)
+            # a z inside the shared columns' span explains nothing more
+            ok = den > 1e-12 * np.maximum(zz, 1e-300)
+            sse[i] = yy - np.where(ok, num ** 2 / np.where(ok, den, 1.0), 0.0)
+        return np.maximum(sse, 0.0)
+
+    def _theta(self, x, lag, d, rho) -> np.ndarray:
+        """[K, the shared columns' coefficients] of one combo by whitened least squares."""
+        z = response(x, self.kind, lag, d, self.ts)
+        A = np.column_stack([z, self._fixed()])
+        A1, A0 = A[self.skip + 1:], A[self.skip:-1]
+        Aw = A1 - rho * A0
+        theta, *_ = np.linalg.lstsq(Aw[:, :-1], Aw[:, -1], rcond=None)
+        return theta
+
+    def residuals(self, p: dict) -> np.ndarray:
+        """The whitened residuals e(k) of the fit ``p`` (the samples the SSE sums)."""
+        x = self.positions(p["f_s"], p["s0"], p.get("f_d", 0.0))
+        z = response(x, self.kind, p["lag"], p["d"], self.ts)
+        A = np.column_stack([z, self._fixed()])
+        A1, A0 = A[self.skip + 1:], A[self.skip:-1]
+        Aw = A1 - p["rho"] * A0
+        theta = np.concatenate([p["theta"], p.get("dist", [])])
+        return Aw[:, -1] - Aw[:, :-1] @ theta
 
     def _fixed(self) -> np.ndarray:
-        """The regressors every combo shares: 1, (k / n), past PV (ar_pv of them), and PV."""
+        """The regressors every combo shares: 1, (k / n), past PV (ar_pv of them), D, and PV."""
         n, y = len(self.y), self.y
         cols = [np.ones(n)] + ([np.arange(n) / n] if self.kind == "integrating" else [])
         for i in range(1, self.cfg.ar_pv + 1):
             cols.append(np.concatenate([np.full(i, y[0]), y[:n - i]]))
-        return np.column_stack(cols + [y])
+        return np.column_stack(cols + [self.D, y[:, None]])
 
     def simulate(self, p: dict) -> tuple[np.ndarray, np.ndarray]:
-        """(PV^, x) of the fit ``p``: simulated from x alone (past PV^ for past PV)."""
-        f_s = p["f_s"]
-        x = stick_slip(self.u, f_s, self.u[0] + p["s0"] * f_s) if f_s > 0 else self.u.copy()
-        z = _response(x, self.kind, p["lag"], p["d"], self.ts)
+        """(PV^, x) of the fit ``p``: simulated from x and the disturbance estimate alone
+        (past PV^ for past PV)."""
+        x = self.positions(p["f_s"], p["s0"], p.get("f_d", 0.0))
+        z = response(x, self.kind, p["lag"], p["d"], self.ts)
         theta = np.asarray(p["theta"])
         nb = 2 if self.kind == "fopdt" else 3
         base = _regressors(z, self.kind) @ theta[:nb]
+        dist = np.asarray(p.get("dist", []), dtype=float)
+        if len(dist):
+            base = base + self.D @ dist
         phi = theta[nb:]
         if not len(phi):
             return base, x
@@ -352,11 +377,14 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     if np.ptp(y) <= 1e-9 * max(1.0, float(np.abs(y).max())):
         return _never_moved(log, u, span, cfg, t0)
     kind = choose_process(log, cfg)
+
+    D = disturbance_basis(len(y), cfg.load_terms,
+                          oscillation_frequency(y) if cfg.oscillation else 0.0)
     if kind == "by-fit" and cfg.select == "linear":
-        kind = select_process(u, y, log.ts, cfg)
+        kind = select_process(u, y, log.ts, cfg, D)
 
     def identify_as(k: str):
-        fk = _Fitter(u, y, log.ts, k, cfg)
+        fk = _Fitter(u, y, log.ts, k, cfg, D)
         pk = profile_fs(fk, float(np.ptp(u)), span, cfg)
         return fk, pk, _from_profile(pk, fk, k, span, cfg)
 
@@ -412,7 +440,8 @@ def _from_profile(prof: dict, fitter: _Fitter, kind: str, span: float,
         pv_sim=pv_sim, x_sim=x_sim, pv_lin=fitter.simulate(p0)[0], span=span, n=n)
 
 
-def select_process(u: np.ndarray, y: np.ndarray, ts: float, cfg: IdentConfig) -> str:
+def select_process(u: np.ndarray, y: np.ndarray, ts: float, cfg: IdentConfig,
+                   D: np.ndarray | None = None) -> str:
     """FOPDT or integrator for a loop of unknown kind: BIC of the fits without stiction.
 
     Both fits get the same noise model grid (the integrator's, rho up to 0.995) so
@@ -423,7 +452,7 @@ def select_process(u: np.ndarray, y: np.ndarray, ts: float, cfg: IdentConfig) ->
     same = dataclasses.replace(cfg, rhos=cfg.rhos_integrating)
     bic = {}
     for k in PROCESS_KINDS:
-        f = _Fitter(u, y, ts, k, same)
+        f = _Fitter(u, y, ts, k, same, D)
         bic[k] = f.n * math.log(max(f.best(0.0)[0], 1e-300)) + (
             math.log(f.n) if k == "integrating" else 0.0)
     return min(PROCESS_KINDS, key=bic.get)

@@ -11,6 +11,11 @@ Discrete time, sample period ``ts`` (s), sample k = 0..n-1, all signals in %::
     w(k)   load disturbance at the process input, % of valve:
            w(k) = phi w(k-1) + N(0, sigma_w^2), phi = 0.9 (stationary) or 1 (``drift``:
            a random walk, the case docs/stiction-id.md reports apart)
+           + L(k), a slow load: a random walk L(k) = L(k-1) + N(0, (load / sqrt(n))^2)
+           (so that its spread over the log is about ``load`` % of valve)
+           + A sin(2 pi k ts / P + psi), an external oscillation (an upstream loop, a
+           recycle, a pump) of amplitude A = ``osc_amp`` % of valve and period P =
+           ``osc_period`` s, entering at the valve as the load does
 
 Model (1) (the paper's): the valve moves to OP only when |OP(k) - x(k-1)| > f_s, else
 stays.
@@ -48,6 +53,9 @@ class SyntheticLoop:
     sigma_v : measurement noise, % of PV span.
     sigma_w : load disturbance innovation, % of valve per sample.
     drift : the load disturbance is a random walk (phi = 1) instead of AR(1) phi = 0.9.
+    load : size of the slow random-walk load over the log, % of valve (0: none).
+    osc_amp : amplitude of the external oscillation, % of valve (0: none).
+    osc_period : its period, s.
     n : samples.
     ts : sample period, s.
     n_sp : set-point steps.
@@ -64,6 +72,9 @@ class SyntheticLoop:
     sigma_v: float = 0.1
     sigma_w: float = 0.1
     drift: bool = False
+    load: float = 0.0
+    osc_amp: float = 0.0
+    osc_period: float = 400.0
     n: int = 751
     ts: float = 10.0
     n_sp: int = 3
@@ -76,6 +87,8 @@ class SyntheticLoop:
             raise ValueError(f"unknown process kind {self.kind!r}; use {', '.join(KINDS)}")
         if self.f_s < 0 or self.n < 10 or self.ts <= 0:
             raise ValueError("need f_s >= 0, n >= 10, ts > 0")
+        if self.load < 0 or self.osc_amp < 0 or self.osc_period <= 0:
+            raise ValueError("need load >= 0, osc_amp >= 0, osc_period > 0")
 
 
 def pi_tuning(loop: SyntheticLoop) -> tuple[float, float]:
@@ -117,6 +130,12 @@ def simulate_loop(loop: SyntheticLoop) -> pd.DataFrame:
     pv = np.empty(n)
     pos = np.empty(n)
     w = 0.0
+    # the slow load and the oscillation's phase from their own stream: a loop
+    # without them draws exactly what it drew before they existed
+    rng_d = np.random.default_rng((loop.seed, 7))
+    load = np.cumsum(loop.load / np.sqrt(n) * rng_d.standard_normal(n))
+    psi = rng_d.uniform(0.0, 2 * np.pi)
+    ext = load + loop.osc_amp * np.sin(2 * np.pi * np.arange(n) * ts / loop.osc_period + psi)
     e_prev = 0.0
     u = op0
     offset = 50.0 - loop.K * op0 if loop.kind == "fopdt" else 0.0
@@ -130,11 +149,12 @@ def simulate_loop(loop: SyntheticLoop) -> pd.DataFrame:
         x_hist.append(x)
         xd = x_hist[-1 - d]
         w = (1.0 if loop.drift else 0.9) * w + loop.sigma_w * rng.standard_normal()
+        wk = w + ext[k]
         if loop.kind == "fopdt":
-            y = a * y + (1 - a) * (loop.K * (xd + w) + offset)
+            y = a * y + (1 - a) * (loop.K * (xd + wk) + offset)
         else:
             # the operating inflow balances the outflow at OP = 50 %
-            y = y + loop.K * ts * (xd + w - op0)
+            y = y + loop.K * ts * (xd + wk - op0)
     return pd.DataFrame({"time_s": np.arange(n) * ts, "OP": op, "PV": pv, "SP": sp,
                          "MODE": 1, "x": pos})
 
@@ -144,20 +164,39 @@ def write_loop_csv(df: pd.DataFrame, path: str | Path) -> None:
     df[["time_s", "OP", "PV", "SP", "MODE"]].to_csv(path, index=False, float_format="%.6g")
 
 
+#: Disturbance scenarios of :func:`random_loop`.
+SCENARIOS = ("stationary", "load", "oscillation", "both")
+
+
 def random_loop(kind: str, f_s: float, sigma_v: float, seed: int,
-                drift: bool = False) -> SyntheticLoop:
+                drift: bool = False, scenario: str = "stationary") -> SyntheticLoop:
     """A loop with seeded random process, tuning and set-point steps (the synthetic check).
 
     K in 0.5..3 %/% (FOPDT) or 0.002..0.02 %/s per % (integrating), T in 20..300 s,
     dead time 0..40 s, controller 0.6..1.5 x SIMC, 1..4 set-point steps of 1..5 %,
     load disturbance innovations 0..0.2 % of valve per sample (AR(1) 0.9, or a random
-    walk with ``drift``).
+    walk with ``drift``).  ``scenario`` adds (drawn from a stream of their own, so the
+    loop is otherwise the stationary one of the same seed):
+
+    - ``load``: a slow random-walk load at the valve of 1..5 % over the log;
+    - ``oscillation``: an external oscillation at the valve, amplitude 0.5..3 %,
+      period 150..1500 s (15..150 samples at 10 s);
+    - ``both``.
     """
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario!r}; use {', '.join(SCENARIOS)}")
     rng = np.random.default_rng(10_000 + seed)
     K = rng.uniform(0.5, 3.0) if kind == "fopdt" else rng.uniform(0.002, 0.02)
+    extra = np.random.default_rng((20_000 + seed, SCENARIOS.index(scenario),
+                                   KINDS.index(kind)))
+    load = float(extra.uniform(1.0, 5.0)) if scenario in ("load", "both") else 0.0
+    osc = scenario in ("oscillation", "both")
+    osc_amp = float(extra.uniform(0.5, 3.0)) if osc else 0.0
+    osc_period = float(np.exp(extra.uniform(np.log(150.0), np.log(1500.0)))) if osc else 400.0
     return SyntheticLoop(kind=kind, f_s=f_s, K=float(K), T=float(rng.uniform(20, 300)),
                          delay=float(rng.choice((0.0, 10.0, 20.0, 40.0))), sigma_v=sigma_v,
-                         sigma_w=float(rng.uniform(0.0, 0.2)), drift=drift,
+                         sigma_w=float(rng.uniform(0.0, 0.2)), drift=drift, load=load,
+                         osc_amp=osc_amp, osc_period=osc_period,
                          n_sp=int(rng.integers(1, 5)),
                          sp_step=float(rng.uniform(1.0, 5.0)),
                          aggressiveness=float(rng.uniform(0.6, 1.5)), seed=seed)
