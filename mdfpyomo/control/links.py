@@ -68,11 +68,29 @@ class FlapLink:
     name = "direct"
 
     def bind(self, f_s: float, H_c: int, u_min: float, u_max: float,
-             w_u: float) -> "FlapLink":
-        """Give the link the controller's f_s (%), control horizon, flap limits (%) and
-        rate weight w_u (1/%^2)."""
+             w_u: float, inputs: tuple = FLAPS, u_s=None, position=None) -> "FlapLink":
+        """Give the link the controller's f_s, control horizon, input limits and
+        rate weight w_u (1/unit^2), and where it finds the model's inputs.
+
+        Parameters
+        ----------
+        f_s : the band, input units (%).
+        H_c : control horizon, moves.
+        u_min, u_max : limits of the commands, input units.
+        w_u : the rate weight of (17), 1/unit^2.
+        inputs : names of the inputs the link acts on (the dryer's flaps by default;
+            any model's sticky inputs, :mod:`mdfpyomo.process.interface`); the
+            built problem indexes them by its Set ``m.flaps``, in this order.
+        u_s : ``u_s(m, i)``, the steady-state input of (17) in the built problem
+            (default the dryer NMPC's ``m.ss.<i>[0]``).
+        position : ``position(m, i)``, the actuator's position now, u_c(t-1)
+            (default the dryer NMPC's ``m.dryer.<i>[t0]``).
+        """
         self.f_s, self.H_c, self.u_min, self.u_max = float(f_s), int(H_c), u_min, u_max
         self.w_u = float(w_u)
+        self.inputs = tuple(inputs)
+        self.u_s = u_s or (lambda m, i: getattr(m.ss, i)[0])
+        self.position = position or (lambda m, i: getattr(m.dryer, i)[m.time.first()])
         return self
 
     def build(self, m) -> None:
@@ -80,7 +98,7 @@ class FlapLink:
 
     def applied(self, m, i: str, k: int):
         """The expression of flap ``i``'s position during sample ``k`` (k = 0..H-1), %."""
-        return m.u[i, k] if k < self.H_c else getattr(m.ss, i)[0]
+        return m.u[i, k] if k < self.H_c else self.u_s(m, i)
 
     def cost(self, m, du):
         """The link's cost term; ``du[i, k]`` is (17)'s input rate (an Expression), %."""
@@ -126,28 +144,28 @@ class MPCWindup(FlapLink):
         build_mpc_windup(m.comp, m.flaps, m.moves, m.u, self.f_s, self.cfg)
 
     def applied(self, m, i, k):
-        return m.comp.chi[i, k] if k < self.H_c else getattr(m.ss, i)[0]
+        return m.comp.chi[i, k] if k < self.H_c else self.u_s(m, i)
 
     def held_vars(self, m) -> list:
-        return [getattr(m.comp, n)[i] for n in ("u0", "chi0", "eta") for i in FLAPS]
+        return [getattr(m.comp, n)[i] for n in ("u0", "chi0", "eta") for i in self.inputs]
 
     def index(self, kept, m) -> None:
-        self._idx = {n: kept.primal_indices([getattr(m.comp, n)[i] for i in FLAPS])
+        self._idx = {n: kept.primal_indices([getattr(m.comp, n)[i] for i in self.inputs])
                      for n in ("u0", "chi0", "eta")}
 
     def load(self, x, positions, u_prev) -> None:
         ix = self._idx
         if self.state is None:  # at rest: the flap at the last command
             self.state = {"u0": dict(u_prev), "chi0": dict(positions)}
-        x[ix["u0"]] = [self.state["u0"][i] for i in FLAPS]
-        x[ix["chi0"]] = [self.state["chi0"][i] for i in FLAPS]
+        x[ix["u0"]] = [self.state["u0"][i] for i in self.inputs]
+        x[ix["chi0"]] = [self.state["chi0"][i] for i in self.inputs]
         x[ix["eta"]] = [eta_value(x[ix["u0"][j]], x[ix["chi0"][j]], self.f_s, self.cfg)
-                        for j in range(len(FLAPS))]
+                        for j in range(len(self.inputs))]
 
     def send(self, decision) -> dict:
         """chi (20) for the first move, clipped to the travel, then the update (21)."""
-        st, out = self.state, {}
-        for i in FLAPS:
+        st, out = self.state, dict(decision)
+        for i in self.inputs:
             chi = chi_value(decision[i], st["u0"][i], st["chi0"][i], self.f_s, self.cfg)
             out[i] = min(max(chi, self.u_min), self.u_max)
             st["u0"][i], st["chi0"][i] = windup_update(out[i], st["chi0"][i], self.f_s, self.cfg)
@@ -173,10 +191,9 @@ class DeadbandPenalty(FlapLink):
 
     def cost(self, m, du):
         if self.cfg.origin == "position":
-            t0 = m.time.first()
             m.comp.du_flap = pyo.Expression(
                 m.flaps, m.moves,
-                rule=lambda b, i, k: (m.u[i, 0] - getattr(m.dryer, i)[t0]) if k == 0 else du[i, k],
+                rule=lambda b, i, k: (m.u[i, 0] - self.position(m, i)) if k == 0 else du[i, k],
                 doc="the move the flap sees, u(k) - u_c(k-1) (footnote to (1)), %")
             du = m.comp.du_flap
         return build_deadband_penalty(m.comp, m.flaps, m.moves, du, self.w_u, self.f_s, self.cfg)
@@ -193,11 +210,11 @@ class _ModelledPositions(FlapLink):
 
     def applied(self, m, i, k):
         if not hasattr(m, "stick"):
-            t0, H_c = m.time.first(), self.H_c
-            m.stick = pyo.Block(doc="actuator model: the positions reaching the dryer")
-            type(self).builder(m.stick, FLAPS, H_c + 1,
-                               command=lambda i, k: m.u[i, k] if k < H_c else getattr(m.ss, i)[0],
-                               start=lambda i: getattr(m.dryer, i)[t0], cfg=self.config())
+            H_c = self.H_c
+            m.stick = pyo.Block(doc="actuator model: the positions reaching the process")
+            type(self).builder(m.stick, self.inputs, H_c + 1,
+                               command=lambda i, k: m.u[i, k] if k < H_c else self.u_s(m, i),
+                               start=lambda i: self.position(m, i), cfg=self.config())
         return m.stick.u_a[i, min(k, self.H_c)]
 
 
@@ -235,7 +252,7 @@ class StickSlip(_ModelledPositions):
         out = super().applied(m, i, k)
         if first:
             m.stick.tail_eqn = pyo.Constraint(
-                m.stick.flaps, rule=lambda b, j: b.u_a[j, self.H_c] == getattr(m.ss, j)[0],
+                m.stick.flaps, rule=lambda b, j: b.u_a[j, self.H_c] == self.u_s(m, j),
                 doc="the tail position is the steady-state input, %")
         return out
 
@@ -261,7 +278,7 @@ class Tanh(_ModelledPositions):
     def initialise(self, m, positions) -> None:
         """The flaps at rest (eta = 1) at their positions."""
         st = m.stick
-        for i in FLAPS:
+        for i in self.inputs:
             for k in st.moves:
                 st.u_a[i, k].set_value(positions[i])
                 st.eta[i, k].set_value(1.0)

@@ -94,3 +94,28 @@ def load_compensation(path: str | Path | None = None,
         g = _RANGES[n][0]
         groups[g] = dataclasses.replace(groups[g], **{n: v})
     return CompensationConfig(**groups)
+
+
+#: The band the settings' numbers are written for: the dryer's f_s, %.
+REFERENCE_BAND = 0.5
+
+
+def scaled_to_band(cfg: CompensationConfig, f_s: float,
+                   reference: float = REFERENCE_BAND) -> CompensationConfig:
+    """The same settings for a band ``f_s`` instead of ``reference`` (any model's units).
+
+    The windup's and the deadband penalty's shapes are written in %, for the
+    dryer's f_s = 0.5 %.  With s = f_s / reference, a move du on the new band
+    costs what du / s costs on the reference band: eta's sharpness tau scales
+    by 1/s, the penalty's eps and height mu by s^2 (mu is compared with
+    w_u du^2 in (24)), tau1 and tau2 by 1/s^2; K and the origin are unitless.
+    ``f_s = reference`` returns ``cfg`` itself; ``f_s <= 0`` too (no band).
+    """
+    if f_s <= 0 or f_s == reference:
+        return cfg
+    s = f_s / reference
+    w, d = cfg.windup, cfg.deadband
+    return CompensationConfig(
+        windup=dataclasses.replace(w, tau=w.tau / s),
+        deadband=dataclasses.replace(d, mu=d.mu * s ** 2, eps=d.eps * s ** 2,
+                                     tau1=d.tau1 / s ** 2, tau2=d.tau2 / s ** 2))

@@ -1,0 +1,119 @@
+"""From an identified loop (``mdfpyomo stiction``) to the numbers of a :class:`LoopModel`.
+
+The identification (:mod:`mdfpyomo.loopid.identify`) fits the process with an
+ARX noise part, which is right for scoring stiction but is not a simulation
+model.  Here the process is re-fitted in output-error form on the valve
+positions x(k) that the identification's model (1) gives, with its process
+kind and its dead time d, so that the controller's model simulates PV from
+the valve alone::
+
+    FOPDT:       z(k) = a z(k-1) + (1 - a) x(k-1-d),  PV(k) ~ K z(k) + c0,   a = exp(-ts/T)
+    integrating: z(k) = z(k-1) + ts (x(k-1-d) - x(0)),  PV(k) ~ K z(k) + c0 + c1 k,
+                 u_bal = x(0) - c1 / (K ts)
+
+(the zero-order-hold discretisation of the block of :mod:`mdfpyomo.process.loop_model`),
+T on a geometric grid and d within two samples of the identification's, K,
+c0, c1 by least squares.  The residual r = PV - PV^ gives the noise: the
+measurement noise from its sample-to-sample differences, std(diff r)/sqrt 2,
+and the load's random walk from its 10-sample moving average, as % of valve
+(std of the average's differences over |K|, per sample; |K| ts for an
+integrator).  Rough, and said so in docs/own-process.md.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mdfpyomo.process.loop_model import LoopModel
+
+#: Time constants tried, samples.
+LAGS = np.geomspace(0.3, 300.0, 80)
+
+
+def _response(x: np.ndarray, kind: str, lag: float, d: int, ts: float) -> np.ndarray:
+    xd = np.concatenate([np.full(d + 1, x[0]), x[:len(x) - d - 1]])  # x(k-1-d)
+    if kind == "integrating":
+        return np.cumsum(xd - x[0]) * ts
+    a = math.exp(-1.0 / lag)
+    z = np.empty_like(xd)
+    prev = x[0]
+    for k, v in enumerate(xd):
+        prev = a * prev + (1.0 - a) * v
+        z[k] = prev
+    return z
+
+
+def fit_output_error(x: np.ndarray, pv: np.ndarray, ts: float, kind: str,
+                     d0: int) -> dict:
+    """The output-error fit (module docstring); returns K, T, c0, u_bal, delay, residual."""
+    n = len(pv)
+    best = None
+    lags = LAGS if kind == "fopdt" else [1.0]
+    for d in range(max(0, d0 - 2), d0 + 3):
+        for lag in lags:
+            z = _response(x, kind, float(lag), d, ts)
+            cols = [z, np.ones(n)] + ([np.arange(n, dtype=float)] if kind == "integrating" else [])
+            A = np.column_stack(cols)
+            theta, *_ = np.linalg.lstsq(A, pv, rcond=None)
+            r = pv - A @ theta
+            sse = float(r @ r)
+            if best is None or sse < best[0]:
+                best = (sse, lag, d, theta, r)
+    _, lag, d, theta, r = best
+    K = float(theta[0])
+    out = {"K": K, "delay": int(d), "residual": r, "c0": float(theta[1])}
+    if kind == "fopdt":
+        out.update(T=float(lag * ts), u_bal=0.0)
+    else:
+        # z sums x - x(0), so c1 carries K ts x(0) too
+        out.update(T=0.0, u_bal=float(x[0] - theta[2] / (K * ts)) if K else float(x[0]))
+    return out
+
+
+def noise_levels(r: np.ndarray, K: float, kind: str, ts: float) -> tuple[float, float]:
+    """(measurement noise in PV units, load random walk in % per sample) from a residual."""
+    noise = float(np.std(np.diff(r)) / math.sqrt(2.0))
+    w = min(10, max(len(r) // 5, 1))
+    slow = np.convolve(r, np.ones(w) / w, mode="valid")
+    gain = abs(K) * (ts if kind == "integrating" else 1.0)
+    load = float(np.std(np.diff(slow[::w])) / max(gain, 1e-12) / math.sqrt(w)) if len(slow) > 2 * w else 0.0
+    return noise, load
+
+
+def loop_model_from_result(res: dict, name: str | None = None) -> LoopModel:
+    """The :class:`LoopModel` of one identified loop.
+
+    Parameters
+    ----------
+    res : a result of :func:`mdfpyomo.loopid.batch.run_file` (with its ``series``,
+        ``params``, ``process``, ``f_s``, ``sticky``).
+    name : the model's name (default the loop's tag or file name).
+
+    The valve positions and OP are taken in % of the OP span (the span of
+    the identification); f_s is the identified band if the loop was found
+    sticky, else 0 (a healthy valve).
+    """
+    from mdfpyomo.loopid.identify import op_span
+
+    s = res["series"]
+    op = np.asarray(s["op"], dtype=float)
+    pv = np.asarray(s["pv"], dtype=float)
+    sp = np.asarray(s["sp"], dtype=float)
+    t = np.asarray(s["time_s"], dtype=float)
+    ts = float(np.median(np.diff(t)))
+    lo, span = op_span(op)
+    x = 100.0 * (np.asarray(s["x_sim"], dtype=float) - lo) / span
+    kind = res["process"]
+    fit = fit_output_error(x, pv, ts, kind, int(res["params"].get("d", 0)))
+    noise, load = noise_levels(fit["residual"], fit["K"], kind, ts)
+    opp = 100.0 * (op - lo) / span
+    return LoopModel(
+        name=name or res.get("tag") or str(res["path"]), kind=kind, K=fit["K"], T=fit["T"],
+        c0=fit["c0"], u_bal=fit["u_bal"], delay=fit["delay"], sample_time=ts,
+        f_s=float(res["f_s"]) if res["sticky"] else 0.0, noise=noise, load_sigma=load,
+        op_lo=float(opp.min()), op_hi=float(opp.max()), pv_lo=float(pv.min()),
+        pv_hi=float(pv.max()), setpoint=float(np.nanmean(sp)), op_nominal=float(opp.mean()),
+        source=f"mdfpyomo stiction {res['path']} (score {res['score']:.3g}, "
+               f"{'sticky' if res['sticky'] else 'not sticky'}, f_s {res['f_s']:.3g} %)")
