@@ -100,3 +100,37 @@ def plot_closed_loop(ts, path: str | Path, title: str = "", events=()) -> None:
     fig.tight_layout()
     save_figure(fig, path, dpi=100)
     plt.close(fig)
+
+
+def plot_model_loop(ts, path: str | Path, title: str = "", events=()) -> None:
+    """A process model's closed loop: each controlled output with its set point, each
+    input's command and position (the stick-slip shows as steps of the position)."""
+    t = ts["time_s"].to_numpy()
+    outs = [c[:-3] for c in ts.columns if c.endswith("_SP")]
+    ins = [c[:-4] for c in ts.columns if c.endswith("_pos")]
+    fig, axes = plt.subplots(len(outs) + len(ins), 1, figsize=(9, 2.6 * (len(outs) + len(ins))),
+                             sharex=True, squeeze=False)
+    axes = axes[:, 0]
+    for ax, o in zip(axes, outs):
+        if o in ts:
+            ax.plot(t, ts[o], color="C0", lw=0.6, alpha=0.5, label=f"{o} measured")
+        ax.plot(t, ts[f"{o}_true"], color="C0", lw=1.3, label=f"{o} true")
+        ax.step(t, ts[f"{o}_SP"], where="post", color="k", lw=1.0, label="set point")
+        ax.set_ylabel(o)
+        ax.legend(fontsize=7, ncol=3, loc="upper left")
+    for ax, i in zip(axes[len(outs):], ins):
+        ax.step(t, ts[f"{i}_cmd"], where="post", color="C1", lw=0.7, alpha=0.7,
+                label=f"{i} command")
+        ax.step(t, ts[f"{i}_pos"], where="post", color="C3", lw=1.3, label=f"{i} position")
+        ax.set_ylabel(i)
+        ax.legend(fontsize=7, ncol=2, loc="upper left")
+    axes[-1].set_xlabel("t [s]")
+    for a in axes:
+        a.grid(alpha=0.3)
+        for ev in events:
+            a.axvline(ev, color="0.5", ls=":", lw=0.8)
+    if title:
+        axes[0].set_title(title)
+    fig.tight_layout()
+    save_figure(fig, path, dpi=100)
+    plt.close(fig)

@@ -36,13 +36,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import pyomo.environ as pyo
-from pyomo.common.collections import ComponentSet
-from pyomo.core.expr.visitor import identify_variables
 
 from mdfpyomo.control.links import Direct, FlapLink
 from mdfpyomo.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
 from mdfpyomo.model.discretization import discretize, make_horizon, sample_index, sample_points
-from mdfpyomo.model.elimination import substitute
+from mdfpyomo.model.elimination import substitute, used_vars
 from mdfpyomo.process.interface import ProcessModel, differential_states
 from mdfpyomo.process.steady_state import POINT, build_steady_block, solve_steady
 
@@ -361,11 +359,3 @@ class ProcessNMPC:
             shifted[:, j] = np.clip(shifted[:, j], r.lb, r.ub)
         x[self._u] = shifted
 
-
-def used_vars(m) -> ComponentSet:
-    """The Vars that an active constraint or the active objective of ``m`` reads."""
-    out = ComponentSet()
-    for c in m.component_data_objects((pyo.Constraint, pyo.Objective), active=True,
-                                      descend_into=True):
-        out.update(identify_variables(c.expr, include_fixed=False))
-    return out

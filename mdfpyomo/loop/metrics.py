@@ -58,6 +58,20 @@ def count_moves(pos: np.ndarray, tol: float = 1e-9) -> int:
     return int(np.sum(np.abs(np.diff(np.asarray(pos))) > tol))
 
 
+def wear(pos: np.ndarray, tol: float = 1e-9) -> dict:
+    """The actuator wear of a position series (valve diagnostics' measures).
+
+    Returns ``travel`` (sum |dpos|, units of the position), ``reversals``
+    (moves whose direction is opposite to the previous move's) and
+    ``moves`` (samples at which the position changed).
+    """
+    d = np.diff(np.asarray(pos, dtype=float))
+    d = d[np.abs(d) > tol]
+    s = np.sign(d)
+    return {"travel": float(np.sum(np.abs(d))), "reversals": int(np.sum(s[1:] != s[:-1])),
+            "moves": int(len(d))}
+
+
 def loop_metrics(ts: pd.DataFrame, events: list[float], deadline: float) -> dict:
     """All metrics of a closed-loop time series (the runner's columns).
 

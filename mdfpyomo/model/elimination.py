@@ -18,7 +18,8 @@ of the NMPC (:mod:`mdfpyomo.control.nmpc`).
 from __future__ import annotations
 
 import pyomo.environ as pyo
-from pyomo.core.expr.visitor import replace_expressions
+from pyomo.common.collections import ComponentSet
+from pyomo.core.expr.visitor import identify_variables, replace_expressions
 
 
 def substitute(model, definitions) -> None:
@@ -53,3 +54,13 @@ def update_values(definitions) -> None:
     """Set each substituted ``v`` to the value of its expression ``e``."""
     for v, e, _ in definitions:
         v.set_value(pyo.value(e), skip_validation=True)
+
+
+def used_vars(model) -> ComponentSet:
+    """The Vars, fixed ones too, that an active constraint or objective of ``model``
+    reads: those that a PyomoNLP of it holds once they are unfixed."""
+    out = ComponentSet()
+    for c in model.component_data_objects((pyo.Constraint, pyo.Objective), active=True,
+                                          descend_into=True):
+        out.update(identify_variables(c.expr, include_fixed=True))
+    return out

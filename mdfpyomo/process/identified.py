@@ -17,7 +17,9 @@ c0, c1 by least squares.  The residual r = PV - PV^ gives the noise: the
 measurement noise from its sample-to-sample differences, std(diff r)/sqrt 2,
 and the load's random walk from its 10-sample moving average, as % of valve
 (std of the average's differences over |K|, per sample; |K| ts for an
-integrator).  Rough, and said so in docs/own-process.md.
+integrator).  Rough, and said so in docs/own-process.md.  The loop's own PI
+is read from the log where the log shows one (:func:`mdfpyomo.control.pi.pi_from_log`,
+in % of the span per PV unit).
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import math
 
 import numpy as np
 
+from mdfpyomo.control.pi import pi_from_log
 from mdfpyomo.process.loop_model import LoopModel
 
 #: Time constants tried, samples.
@@ -109,6 +112,9 @@ def loop_model_from_result(res: dict, name: str | None = None) -> LoopModel:
     fit = fit_output_error(x, pv, ts, kind, int(res["params"].get("d", 0)))
     noise, load = noise_levels(fit["residual"], fit["K"], kind, ts)
     opp = 100.0 * (op - lo) / span
+    pi = pi_from_log(opp, pv, sp, ts)
+    if pi is not None and pi.Kc * fit["K"] <= 0:
+        pi = None  # a PI acting the wrong way on the fitted process is not the loop's
     return LoopModel(
         name=name or res.get("tag") or str(res["path"]), kind=kind, K=fit["K"], T=fit["T"],
         c0=fit["c0"], u_bal=fit["u_bal"], delay=fit["delay"], sample_time=ts,
@@ -116,4 +122,5 @@ def loop_model_from_result(res: dict, name: str | None = None) -> LoopModel:
         op_lo=float(opp.min()), op_hi=float(opp.max()), pv_lo=float(pv.min()),
         pv_hi=float(pv.max()), setpoint=float(np.nanmean(sp)), op_nominal=float(opp.mean()),
         source=f"mdfpyomo stiction {res['path']} (score {res['score']:.3g}, "
-               f"{'sticky' if res['sticky'] else 'not sticky'}, f_s {res['f_s']:.3g} %)")
+               f"{'sticky' if res['sticky'] else 'not sticky'}, f_s {res['f_s']:.3g} %)",
+        **({"pi_Kc": pi.Kc, "pi_Ti": pi.Ti, "pi_source": pi.source} if pi else {}))

@@ -60,6 +60,9 @@ class LoopModel:
     setpoint : the log's mean set point, PV units.
     op_nominal : the log's mean OP, %.
     source : where the numbers came from.
+    pi_Kc, pi_Ti : the loop's own PI read from its log (% per PV unit, s), NaN if the
+        log did not show one (the baseline then uses SIMC, :mod:`mdfpyomo.control.pi`).
+    pi_source : how the PI was found (``log``), or empty.
     """
 
     name: str
@@ -80,6 +83,9 @@ class LoopModel:
     setpoint: float
     op_nominal: float
     source: str = ""
+    pi_Kc: float = math.nan
+    pi_Ti: float = math.nan
+    pi_source: str = ""
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -176,6 +182,8 @@ _SECTIONS = {
     "noise": ("noise", "load_sigma"),
     "operating": ("op_lo", "op_hi", "pv_lo", "pv_hi", "setpoint", "op_nominal"),
 }
+#: Optional tables: the loop's own PI, if its log shows one.
+_OPTIONAL = {"pi": ("pi_Kc", "pi_Ti", "pi_source")}
 _UNITS = {"K": "PV/% (FOPDT) or PV/(% s) (integrating)", "T": "s", "c0": "PV units",
           "u_bal": "%", "delay": "samples", "f_s": "% of the OP span",
           "noise": "PV units, standard deviation", "load_sigma": "% per sample, random walk",
@@ -190,6 +198,8 @@ def write_loop_model(lm: LoopModel, path: str | Path, header: str = "") -> None:
 
     values = asdict(lm)
     doc = {sec: {k: values[k] for k in keys} for sec, keys in _SECTIONS.items()}
+    if math.isfinite(lm.pi_Kc):
+        doc["pi"] = {k: values[k] for k in _OPTIONAL["pi"]}
     lines = [f"# {h}" for h in header.splitlines()] if header else []
     lines += ["# units: " + "; ".join(f"{k} {v}" for k, v in _UNITS.items())]
     write_text(path, "\n".join(lines) + "\n" + tomli_w.dumps(doc))
@@ -202,13 +212,19 @@ def read_loop_model(path: str | Path) -> LoopModel:
     data = read_toml(Path(path), error=LoopModelError, what="loop model file")
     kw = {}
     types = {f.name: f.type for f in fields(LoopModel)}
-    for sec, keys in _SECTIONS.items():
+    unknown = set(data) - set(_SECTIONS) - set(_OPTIONAL)
+    if unknown:
+        raise LoopModelError(f"{path}: unknown table [{sorted(unknown)[0]}]; use "
+                             f"{', '.join(f'[{s}]' for s in (*_SECTIONS, *_OPTIONAL))}")
+    for sec, keys in {**_SECTIONS, **_OPTIONAL}.items():
         table = data.get(sec)
+        if sec in _OPTIONAL and table is None:
+            continue
         if not isinstance(table, dict):
             raise LoopModelError(f"{path}: no [{sec}] table")
         for k in keys:
             if k not in table:
-                if k == "source":
+                if k in ("source", "pi_source"):
                     continue
                 raise LoopModelError(f"{path}: [{sec}] has no {k!r}")
             v = table[k]
