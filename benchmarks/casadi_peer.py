@@ -36,6 +36,7 @@ difference of the planned moves, % of flap.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from dataclasses import dataclass
@@ -43,8 +44,8 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from nmpc_model_loop import (ScenarioRun, make_mdfpyomo, nominal_estimates, print_table,
-                             summary)
+from nmpc_model_loop import (ScenarioRun, make_mdfpyomo, nlp_size, nominal_estimates,
+                             print_table, summary)
 from mdfpyomo.control.nmpc import NMPCConfig
 from mdfpyomo.parameters import Parameters, load_parameters
 
@@ -392,6 +393,18 @@ class CasadiNMPC:
                           plan=plan, stats=stats, success=ok)
 
 
+def make_ours(params: Parameters, pivot_order: int | None = None):
+    """mdfpyomo's NMPC (default configuration, or another MUMPS ordering) and its NLP size."""
+    if pivot_order is None:
+        return make_mdfpyomo(params)
+    from mdfpyomo.control.nmpc import NMPC
+
+    cfg = NMPCConfig()
+    cfg = dataclasses.replace(cfg, ipopt={**cfg.ipopt, "mumps_pivot_order": pivot_order})
+    ctl = NMPC(params, cfg)
+    return ctl, nlp_size(ctl.kept)
+
+
 def n_free(peer: CasadiNMPC) -> tuple[int, int]:
     return peer.n_w, peer.n_g
 
@@ -429,6 +442,9 @@ def main(argv=None) -> int:
     ap.add_argument("--json", default=None, help="write the summary (or both, with --compare)")
     ap.add_argument("--compare", action="store_true",
                     help="run mdfpyomo and the peer alternating in this process; print the ratio")
+    ap.add_argument("--pivot-order", type=int, default=None, choices=(0, 2, 6),
+                    help="MUMPS ordering of mdfpyomo's NMPC (mumps_pivot_order; default: the "
+                         "package's, mdfpyomo.solver.MUMPS_ORDERING); the peer keeps Ipopt's")
     ap.add_argument("--check", action="store_true",
                     help="compare the planned moves of both on one problem")
     args = ap.parse_args(argv)
@@ -440,7 +456,7 @@ def main(argv=None) -> int:
     peer = CasadiNMPC(params)
     runs = {"CasADi peer": (ScenarioRun(peer, params), n_free(peer))}
     if args.compare:
-        ours, size = make_mdfpyomo(params)
+        ours, size = make_ours(params, args.pivot_order)
         runs["mdfpyomo NMPC"] = (ScenarioRun(ours, params), size)
     for _ in range(args.steps):
         for run, _ in runs.values():

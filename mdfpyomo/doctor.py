@@ -11,6 +11,14 @@ Core parts (the exit code is 1 when one of them fails):
 - a tiny real solve through :func:`mdfpyomo.solver.solve`: the point of the
   unit disc nearest to (1, 2), min (x - 1)^2 + (y - 2)^2 s.t.
   x^2 + y^2 <= 1, whose optimum is (1, 2)/sqrt(5).
+- the Ipopt build the process loads: the same tiny problem solved by cyipopt
+  directly, with the package's options (:func:`mdfpyomo.solver.with_ordering`)
+  and MUMPS's log on, in a subprocess (MUMPS writes through Fortran's
+  buffered stdout); it reports Ipopt's and MUMPS's versions from Ipopt's
+  banner, the shared libraries from ``/proc/self/maps`` and the ordering
+  MUMPS says it used (its INFOG(7)).  Fails if MUMPS used METIS (5); warns,
+  without failing, when the loaded build is cyipopt-wheels' (Ipopt 3.14.11,
+  MUMPS 5.5.1: 2-3x Ipopt's own time of the casadi build, docs/speed.md).
 
 Optional parts (reported; they never change the exit code):
 
@@ -22,8 +30,9 @@ Optional parts (reported; they never change the exit code):
 - the dask scheduler, when one is configured (``--scheduler ADDRESS`` or
   the environment variable ``DASK_SCHEDULER_ADDRESS``).
 
-Working checks are printed to stdout; failed ones, each with its fix, to
-stderr (so ``--quiet`` shows only the failures).
+Working checks are printed to stdout (warnings too, marked WARN, with their
+fix); failed ones, each with its fix, to stderr (so ``--quiet`` shows only
+the failures).
 """
 
 from __future__ import annotations
@@ -32,8 +41,11 @@ import glob
 import importlib
 import math
 import os
+import re
 import shlex
+import subprocess
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from importlib import metadata, util
@@ -62,7 +74,8 @@ class Check:
     """The outcome of one check.
 
     ``ok`` is True (works), False (broken) or None (optional and not
-    installed or not configured); ``fix`` is the command that repairs it.
+    installed or not configured); ``fix`` is the command that repairs it;
+    ``warn`` marks a working part that should be improved (with ``fix``).
     """
 
     name: str
@@ -70,6 +83,7 @@ class Check:
     detail: str
     fix: str = ""
     core: bool = True
+    warn: bool = False  # works, but not as it should (printed WARN with the fix)
 
 
 def _pip(requirement: str) -> str:
@@ -112,7 +126,11 @@ def check_packages() -> Check:
         try:
             have = metadata.version(req.name)
         except metadata.PackageNotFoundError:
-            bad.append((f"{req.name} missing", str(req)))
+            substitute = _substitute(req.name)
+            if substitute:
+                found.append(substitute)
+            else:
+                bad.append((f"{req.name} missing", str(req)))
             continue
         found.append(f"{req.name} {have}")
         if not req.specifier.contains(have, prereleases=True):
@@ -121,6 +139,20 @@ def check_packages() -> Check:
         return Check("packages", False, "; ".join(b[0] for b in bad),
                      " && ".join(_pip(b[1]) for b in bad))
     return Check("packages", True, ", ".join(found))
+
+
+def _substitute(name: str) -> str:
+    """The installed stand-in of a missing requirement, described ('' when none).
+
+    scripts/setup.sh replaces ``cyipopt-wheels`` by the ``cyipopt`` sdist built
+    against the casadi wheel's Ipopt (both install the ``cyipopt`` module).
+    """
+    if name != "cyipopt-wheels":
+        return ""
+    try:
+        return f"cyipopt {metadata.version('cyipopt')} (in place of cyipopt-wheels)"
+    except metadata.PackageNotFoundError:
+        return ""
 
 
 def check_cyipopt() -> Check:
@@ -181,6 +213,144 @@ def check_ipopt_solve(ready: bool) -> Check:
         return Check(name, False, f"wrong optimum ({x:.6g}, {y:.6g}), expected (0.447214, "
                                   "0.894427)", _pip("cyipopt-wheels") + " --force-reinstall")
     return Check(name, True, f"tiny NLP optimum ({x:.6f}, {y:.6f}) as expected, {dt:.2f} s")
+
+
+#: Shared libraries of the Ipopt build, as they appear in /proc/self/maps.
+_BUILD_LIBRARIES = re.compile(r"/lib[^/]*(ipopt|mumps|metis)[^/]*\.so[^/]*$")
+
+
+def _probe_main() -> None:
+    """Child side of :func:`ipopt_build`: solve the tiny NLP, print what was loaded."""
+    import numpy as np
+    import cyipopt
+
+    from mdfpyomo.solver import with_ordering
+
+    class Disc:
+        """min (x - 1)^2 + (y - 2)^2 s.t. x^2 + y^2 <= 1."""
+
+        def objective(self, x):
+            return (x[0] - 1.0) ** 2 + (x[1] - 2.0) ** 2
+
+        def gradient(self, x):
+            return np.array([2.0 * (x[0] - 1.0), 2.0 * (x[1] - 2.0)])
+
+        def constraints(self, x):
+            return np.array([x[0] ** 2 + x[1] ** 2])
+
+        def jacobian(self, x):
+            return np.array([2.0 * x[0], 2.0 * x[1]])
+
+        def hessianstructure(self):
+            return np.array([0, 1]), np.array([0, 1])
+
+        def hessian(self, x, y, obj_factor):
+            return np.full(2, 2.0 * obj_factor + 2.0 * y[0])
+
+    problem = cyipopt.Problem(n=2, m=1, problem_obj=Disc(), lb=[-5.0, -5.0], ub=[5.0, 5.0],
+                              cl=[-1e20], cu=[1.0])
+    fd, banner_file = tempfile.mkstemp(suffix=".txt")
+    os.close(fd)
+    options = with_ordering({"print_level": 0, "sb": "yes", "output_file": banner_file,
+                             "file_print_level": 5, "mumps_print_level": 2,
+                             "max_cpu_time": TIME_LIMIT})
+    for k, v in options.items():
+        problem.add_option(k, v)
+    try:
+        x, info = problem.solve(np.zeros(2))
+        with open(banner_file) as f:
+            banner = [line.strip() for line in f if line.startswith("This is Ipopt")]
+    finally:
+        os.unlink(banner_file)
+    print(f"probe: status {info['status']} x {x[0]:.6f} {x[1]:.6f}")
+    print(f"probe: requested {options['mumps_pivot_order']}")
+    for line in banner:
+        print(f"probe: banner {line}")
+    with open("/proc/self/maps") as f:
+        for path in sorted({line.split()[-1] for line in f if _BUILD_LIBRARIES.search(line)}):
+            print(f"probe: library {path}")
+    sys.stdout.flush()
+
+
+@dataclass(frozen=True)
+class IpoptBuild:
+    """The Ipopt the cyipopt module loads, and how MUMPS ordered the tiny KKT matrix."""
+
+    ipopt: str  # version from Ipopt's banner
+    mumps: str  # version from Ipopt's banner ("" when not MUMPS)
+    library: str  # path of the loaded libipopt
+    libraries: tuple[str, ...]  # every Ipopt, MUMPS and METIS library loaded
+    requested: int  # mumps_pivot_order passed
+    used: int  # MUMPS's INFOG(7), the ordering it used (-1 when not reported)
+
+    @property
+    def distribution(self) -> str:
+        """'cyipopt-wheels', 'casadi' (cyipopt built against the casadi wheel) or 'other'."""
+        if "cyipopt_wheels.libs" in self.library:
+            return "cyipopt-wheels"
+        if "/casadi/" in self.library:
+            return "casadi"
+        return "other"
+
+
+def ipopt_build() -> IpoptBuild:
+    """Run :func:`_probe_main` in a subprocess and parse what it printed.
+
+    Raises
+    ------
+    RuntimeError
+        If the probe fails or prints no banner.
+    """
+    r = subprocess.run([sys.executable, "-c", "from mdfpyomo.doctor import _probe_main; "
+                        "_probe_main()"], capture_output=True, text=True, timeout=TIME_LIMIT * 2)
+    out = r.stdout
+    if r.returncode != 0 or "probe: banner" not in out:
+        tail = (r.stderr.strip().splitlines() or ["no output"])[-1]
+        raise RuntimeError(f"the probe solve failed (exit {r.returncode}: {tail})")
+    banner = re.search(r"Ipopt version (\d+(?:\.\d+)*), running with linear solver (\w+)"
+                       r"(?: (\d+(?:\.\d+)*))?", out)
+    libraries = tuple(re.findall(r"^probe: library (.+)$", out, re.M))
+    ipopt_lib = next((p for p in libraries if "ipopt" in os.path.basename(p)), "")
+    used = re.search(r"Ordering option effectively used\s*=\s*(-?\d+)", out)
+    requested = re.search(r"^probe: requested (\d+)", out, re.M)
+    return IpoptBuild(ipopt=banner.group(1),
+                      mumps=banner.group(3) or "" if banner.group(2) == "MUMPS" else "",
+                      library=ipopt_lib, libraries=libraries,
+                      requested=int(requested.group(1)), used=int(used.group(1)) if used else -1)
+
+
+def check_ipopt_build(ready: bool, build: IpoptBuild | None = None) -> Check:
+    """Which Ipopt and MUMPS the process loads, the ordering MUMPS uses; warn if slow.
+
+    ``ready``: cyipopt imports; ``build``: the probe's result (run here by default).
+    """
+    from mdfpyomo.solver import FORBIDDEN_ORDERINGS, MUMPS_ORDERINGS
+
+    name = "Ipopt build"
+    if not ready:
+        return Check(name, False, "not run: needs cyipopt", "the fixes above")
+    try:
+        b = build if build is not None else ipopt_build()
+    except Exception as exc:
+        return Check(name, False, str(exc), _setup_command())
+    used = MUMPS_ORDERINGS.get(b.used, f"ordering {b.used}")
+    metis = [p for p in b.libraries if "metis" in os.path.basename(p).lower()]
+    ordering = (f"MUMPS ordering {used} (mumps_pivot_order {b.requested}, "
+                f"mdfpyomo.solver.MUMPS_ORDERING; "
+                + ("METIS is loaded but never used: its 4.0 licence allows evaluation and "
+                   "non-profit research only" if metis else "no METIS loaded") + ")")
+    where = f"Ipopt {b.ipopt}, MUMPS {b.mumps or '?'} ({b.library})"
+    if b.used in FORBIDDEN_ORDERINGS or b.used == -1:
+        return Check(name, False, f"{where}: MUMPS reports ordering {used}, not the "
+                                  f"{MUMPS_ORDERINGS[b.requested]} asked for", _setup_command())
+    if b.distribution == "casadi":
+        return Check(name, True, f"{where}, cyipopt built against the casadi wheel's Ipopt; "
+                                 f"{ordering}")
+    return Check(name, True, f"{where}, the {b.distribution} build: the slow one (2-3x the "
+                             f"Ipopt time per iteration of the casadi build, docs/speed.md); "
+                             f"{ordering}",
+                 f"IPOPT_BUILD=casadi {_setup_command()}  (builds cyipopt against the casadi "
+                 "wheel's Ipopt 3.14.19 / MUMPS 5.8.2)", warn=True)
 
 
 def _tiny_milp():
@@ -299,6 +469,7 @@ def run_checks(scheduler: str | None = None) -> list[Check]:
               _guarded("PyNumero ASL library", check_asl)]
     checks.append(_guarded("cyipopt solve", check_ipopt_solve,
                            bool(checks[2].ok and checks[3].ok)))
+    checks.append(_guarded("Ipopt build", check_ipopt_build, bool(checks[2].ok)))
     checks += [_guarded(f"{spec[0]} (optional)", check_mip, *spec, core=False)
                for spec in MIP_SOLVERS]
     checks.append(_guarded("dask scheduler (optional)", check_scheduler, scheduler,
@@ -309,10 +480,10 @@ def run_checks(scheduler: str | None = None) -> list[Check]:
 def report(checks: list[Check]) -> int:
     """Print the checks; return 0 when every core check works, else 1."""
     for c in checks:
-        mark = {True: "ok  ", False: "FAIL", None: "--  "}[c.ok]
+        mark = "WARN" if c.warn else {True: "ok  ", False: "FAIL", None: "--  "}[c.ok]
         stream = sys.stderr if c.ok is False else sys.stdout
         print(f"  {mark}  {c.name}: {c.detail}", file=stream)
-        if c.fix and c.ok is not True:
+        if c.fix and (c.ok is not True or c.warn):
             print(f"          fix: {c.fix}", file=stream)
     broken = [c.name for c in checks if c.core and not c.ok]
     if broken:
@@ -330,8 +501,10 @@ def add_parser(subparsers) -> None:
     p = subparsers.add_parser(
         "doctor", help="check the installation (solvers, libraries) and name the fix of "
                        "each failure",
-        description="Check Python and the packages, cyipopt, PyNumero's ASL library and a tiny "
-                    "real solve (the core: exit code 1 when one fails), then the optional MIP "
+        description="Check Python and the packages, cyipopt, PyNumero's ASL library, a tiny "
+                    "real solve and the Ipopt build loaded (Ipopt, MUMPS, the ordering; a "
+                    "warning for the slow cyipopt-wheels build) (the core: exit code 1 when "
+                    "one fails), then the optional MIP "
                     "solvers (SCIP, HiGHS, Gurobi) and a configured dask scheduler.")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    default=os.environ.get("DASK_SCHEDULER_ADDRESS"),

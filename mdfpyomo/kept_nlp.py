@@ -31,6 +31,7 @@ from pyomo.contrib.pynumero.exceptions import PyNumeroEvaluationError
 from pyomo.contrib.pynumero.interfaces.pyomo_nlp import PyomoNLP
 
 from mdfpyomo.solver import ipopt as _check_solver
+from mdfpyomo.solver import with_ordering
 
 #: Ipopt status messages counted as success.
 _SUCCESS = (0, 1)  # Solve_Succeeded, Solved_To_Acceptable_Level
@@ -141,7 +142,9 @@ class KeptNLP:
     model : the Pyomo model (with one active objective).
     parameters : VarData objects whose values change between solves; they
         are unfixed here and held by equal bounds at every solve.
-    options : Ipopt options.
+    options : Ipopt options; :func:`mdfpyomo.solver.with_ordering` adds the
+        package's MUMPS ordering (never METIS) and refuses a METIS one, here
+        and at every solve (``options`` may be edited between solves).
     """
 
     def __init__(self, model, parameters, options: dict | None = None):
@@ -158,7 +161,7 @@ class KeptNLP:
         self._gl = self.nlp.constraints_lb().copy()
         self._gu = self.nlp.constraints_ub().copy()
         self._cb = _Callbacks(self.nlp)
-        self.options = dict(options or {})
+        self.options = with_ordering(options)
         self._duals = None  # (mult_g, zl, zu) of the last successful solve
 
     def primal_indices(self, variables) -> np.ndarray:
@@ -194,7 +197,7 @@ class KeptNLP:
         cb.eval_s, cb.iterations = 0.0, 0
         problem = cyipopt.Problem(n=len(x0), m=len(self._gl), problem_obj=cb, lb=lb, ub=ub,
                                   cl=self._gl, cu=self._gu)
-        options = dict(self.options)
+        options = with_ordering(self.options)
         # lists: cyipopt < 1.7 compares the multipliers with [] ("none given")
         lagrange, zl, zu = [], [], []
         if self._duals is not None:

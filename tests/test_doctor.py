@@ -1,13 +1,19 @@
-"""``mdfpyomo doctor`` on this set-up, and with PyNumero's ASL library made unavailable."""
+"""``mdfpyomo doctor`` on this set-up, and with PyNumero's ASL library made unavailable;
+the Ipopt build it reports, and the MUMPS ordering every solve gets (mdfpyomo.solver)."""
 
 import os
+import re
 import subprocess
 import sys
 from importlib import util
 
 import pytest
 
-from mdfpyomo.doctor import MIP_SOLVERS, check_mip, check_scheduler
+import pyomo.environ as pyo
+
+from mdfpyomo.doctor import MIP_SOLVERS, check_ipopt_build, check_mip, check_scheduler, ipopt_build
+from mdfpyomo.kept_nlp import KeptNLP
+from mdfpyomo.solver import MUMPS_ORDERING, ipopt, with_ordering
 
 
 def _doctor(*args, **env):
@@ -23,6 +29,9 @@ def test_doctor_passes_every_core_check_here():
     for name in ("Python", "packages", "cyipopt", "PyNumero ASL library", "cyipopt solve"):
         assert f"  ok    {name}: " in r.stdout, name
     assert "tiny NLP optimum (0.447214, 0.894427)" in r.stdout
+    # the build loaded: works either way, a warning for the slow cyipopt-wheels
+    assert re.search(r"  (ok  |WARN)  Ipopt build: Ipopt 3\.14\.\d+, MUMPS 5\.\d+\.\d+ \(/",
+                     r.stdout), r.stdout
     # each MIP solver: solved its tiny MILP, or not installed with the exact pip command
     for label, module, package, _, _ in MIP_SOLVERS:
         if util.find_spec(module) is not None:
@@ -85,3 +94,50 @@ def test_a_running_scheduler_runs_the_test_task():
         c = check_scheduler(cluster.scheduler_address)
     assert c.ok is True, c.detail
     assert c.detail == f"{cluster.scheduler_address}: 1 worker, a test task ran"
+
+
+def _loaded_libipopt() -> str:
+    """The libipopt this process maps after importing cyipopt (independent of the doctor)."""
+    import cyipopt  # noqa: F401
+
+    with open("/proc/self/maps") as f:
+        paths = {line.split()[-1] for line in f if "/libipopt" in line}
+    assert len(paths) == 1, paths
+    return paths.pop()
+
+
+def test_ipopt_build_names_the_library_this_process_loads_and_the_ordering():
+    import cyipopt
+
+    b = ipopt_build()
+    assert b.library == _loaded_libipopt()
+    assert b.ipopt == ".".join(map(str, cyipopt.IPOPT_VERSION))
+    # MUMPS's own report (INFOG(7)) of the ordering it used: the package's, not METIS
+    assert b.requested == b.used == MUMPS_ORDERING["mumps_pivot_order"]
+    c = check_ipopt_build(True, b)
+    assert c.ok is True and c.core
+    assert c.warn == (b.distribution == "cyipopt-wheels")
+    if b.distribution == "casadi":
+        assert b.ipopt == "3.14.19" and b.mumps == "5.8.2"
+        assert "METIS is loaded but never used" in c.detail
+
+
+def test_every_solve_gets_the_ordering_and_metis_is_refused():
+    assert MUMPS_ORDERING["mumps_pivot_order"] not in (3, 4, 5, 7)
+    assert ipopt().config.options["mumps_pivot_order"] == MUMPS_ORDERING["mumps_pivot_order"]
+    assert with_ordering({"mumps_pivot_order": 0})["mumps_pivot_order"] == 0
+    for order in (3, 4, 5, 7):  # METIS, or a fallback to MUMPS's automatic choice
+        with pytest.raises(ValueError, match="refused"):
+            with_ordering({"mumps_pivot_order": order})
+    m = pyo.ConcreteModel()
+    m.x = pyo.Var(initialize=0.0)
+    m.p = pyo.Var(initialize=3.0)
+    m.obj = pyo.Objective(expr=(m.x - m.p) ** 2)
+    kept = KeptNLP(m, [m.p])
+    assert kept.options["mumps_pivot_order"] == MUMPS_ORDERING["mumps_pivot_order"]
+    assert kept.solve().success and abs(m.x.value - 3.0) < 1e-6
+    kept.options["mumps_pivot_order"] = 5  # edited between solves: refused at the solve
+    with pytest.raises(ValueError, match="refused"):
+        kept.solve()
+    with pytest.raises(ValueError, match="refused"):
+        KeptNLP(m, [m.p], options={"mumps_pivot_order": 7})

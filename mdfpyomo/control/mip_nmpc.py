@@ -75,6 +75,7 @@ from mdfpyomo.control.scip import Scip, atan_as_variables
 from mdfpyomo.kept_nlp import KeptNLP, SolveStats
 from mdfpyomo.model.dryer import DryerConfig
 from mdfpyomo.parameters import Parameters
+from mdfpyomo.solver import with_ordering
 from mdfpyomo.stiction.mip import binaries, inside_band, stuck_first, transform
 
 log = logging.getLogger("mdfpyomo.control.mip")
@@ -255,8 +256,9 @@ class MIPNMPC(NMPC):
                 "time_limit": time_limit, "heuristic_nonconvex": True,
                 # the best candidate's binaries are MindtPy's first fixed NLP
                 **({"init_strategy": "initial_binary"} if start else {}),
-                "nlp_solver_args": {"options": {"print_level": 0, "sb": "yes",
-                                                "max_cpu_time": time_limit}},
+                # MindtPy's own cyipopt solves: MUMPS without METIS as everywhere
+                "nlp_solver_args": {"options": with_ordering({"print_level": 0, "sb": "yes",
+                                                              "max_cpu_time": time_limit})},
                 **self.mip.mindtpy}
         core = logging.getLogger("pyomo.core")
         level = core.level

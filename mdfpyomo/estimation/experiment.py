@@ -157,7 +157,10 @@ def parmest_fit(experiment: DryerExperiment, step: float = 1e-4):
     """
     from pyomo.contrib.parmest.parmest import Estimator
 
-    est = Estimator([experiment], obj_function="SSE_weighted")
+    # solver_options reach cov_est's own SolverFactory('cyipopt') too: the
+    # package's MUMPS ordering (never METIS) there as in theta_est
+    est = Estimator([experiment], obj_function="SSE_weighted",
+                    solver_options=solver.with_ordering())
     with estimator_solver():
         _, theta = est.theta_est()
     cov = est.cov_est(method="finite_difference", solver="cyipopt", step=step)
