@@ -1,8 +1,6 @@
 """Short closed loops of the compensation methods, their CLI, and Table runs serial vs dask."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pandas as pd
@@ -79,12 +77,12 @@ def test_db_penalty_first_move_is_measured_from_the_flap_position():
         DeadbandConfig(origin="flap")
 
 
-def test_cli_ext_windup_loop_sends_18_with_the_set_gain(tmp_path):
-    """(18) row by row: u_c(k) = u(k) + K (u_c(k-1) - u_a(k-1)), the memory 0 after a move."""
-    out = tmp_path / "run"
-    res = subprocess.run([sys.executable, "-m", "mdfpyomo.cli", "loop", "--method",
-                          "ext-windup", "--set", "K=0.5", "--duration", "20", "--quiet",
-                          "--out", str(out)], capture_output=True, text=True, timeout=300)
+def test_cli_ext_windup_loop_sends_18_with_the_set_gain(cli_loop_run):
+    """(18) row by row: u_c(k) = u(k) + K (u_c(k-1) - u_a(k-1)), the memory 0 after a move.
+
+    The run is tests/conftest.py's ``mdfpyomo loop --method ext-windup --set K=0.5
+    --duration 20``."""
+    res, out = cli_loop_run
     assert res.returncode == 0, res.stderr
     ts = pd.read_csv(out / "timeseries.csv")
     assert ts["nmpc_ok"].all()

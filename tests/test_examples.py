@@ -30,6 +30,9 @@ def test_the_dryer_block_in_a_users_model_solves_its_steady_state():
                                                                   .split()[0])
 
 
+# 80 s under load: the example's fixed 300 s loop (60 NMPC + MHE steps); the same calls
+# (LoopConfig, run_loop, a METHODS row) run in short loops in test_compensation_loop.py
+@pytest.mark.slow
 def test_a_300_s_closed_loop_with_a_chosen_method():
     out = _run([str(ROOT / "examples" / "closed_loop.py"), "mpc-windup"], ROOT)
     assert out.startswith("mpc-windup: sticky flaps, the MPC-aware windup")
@@ -38,6 +41,9 @@ def test_a_300_s_closed_loop_with_a_chosen_method():
     assert "solver failures 0" in out
 
 
+# 120 s under load: a LocalCluster and two 60 s runs; run_table serial against dask is
+# also a slow test (test_compensation_loop.py)
+@pytest.mark.slow
 def test_a_study_on_dask(tmp_path):
     out = _run([str(ROOT / "examples" / "study_on_dask.py"), str(tmp_path / "study")], ROOT)
     assert (tmp_path / "study" / "table.csv").is_file()

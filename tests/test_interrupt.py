@@ -75,6 +75,11 @@ def test_replacing_writes_a_device_in_place_and_follows_a_link(tmp_path):
     assert not _temporaries(tmp_path)
 
 
+#: Rows of each log the writer below writes: 50 000 rows take ~1 s of CPU to write
+#: (write_log, 10 significant digits), so a signal 0.37 s after a log appeared lands
+#: inside the next write (200 000 took ~4 s each, for nothing more).
+N_ROWS = 50_000
+
 WRITER = """
 import sys
 import numpy as np
@@ -82,7 +87,7 @@ import pandas as pd
 from mdfpyomo import interrupt
 from mdfpyomo.logs import LOG_COLUMNS, write_log
 
-n = 200_000
+n = {n}
 df = pd.DataFrame({c: np.arange(n, dtype=float) * 5.0 if c == "time_s" else 1.0
                    for c in LOG_COLUMNS})
 
@@ -99,7 +104,7 @@ sys.exit(interrupt.run(main, prog="writer"))
 @pytest.mark.parametrize("sig,code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
 def test_a_signal_during_writes_leaves_only_complete_logs(tmp_path, sig, code):
     script = tmp_path / "writer.py"
-    script.write_text(WRITER)
+    script.write_text(WRITER.replace("{n}", str(N_ROWS)))
     out = tmp_path / "out"
     out.mkdir()
     p = _start(str(script), str(out))
@@ -112,7 +117,7 @@ def test_a_signal_during_writes_leaves_only_complete_logs(tmp_path, sig, code):
     assert _temporaries(out) == []
     for f in out.iterdir():
         df = pd.read_csv(f)
-        assert list(df.columns) == list(LOG_COLUMNS) and len(df) == 200_000, f.name
+        assert list(df.columns) == list(LOG_COLUMNS) and len(df) == N_ROWS, f.name
 
 
 def _good_log(path: Path) -> None:

@@ -46,11 +46,9 @@ def test_sticky_flaps_move_less_than_commanded():
     assert r.metrics["moves_a_c"] == changed.sum()
 
 
-def test_cli_loop_writes_timeseries_metrics_and_figure(tmp_path):
-    out = tmp_path / "run"
-    res = subprocess.run([sys.executable, "-m", "mdfpyomo.cli", "loop", "--method", "perfect",
-                          "--duration", "40", "--quiet", "--out", str(out)],
-                         capture_output=True, text=True, timeout=300)
+def test_cli_loop_writes_timeseries_metrics_and_figure(cli_loop_run):
+    # the run of tests/conftest.py (ext-windup, 20 s): the files do not depend on the method
+    res, out = cli_loop_run
     assert res.returncode == 0, res.stderr
     ts = pd.read_csv(out / "timeseries.csv")
     assert list(ts.columns[:len(LOG_COLUMNS)]) == list(LOG_COLUMNS)
