@@ -6,8 +6,10 @@ plant), ``fit`` (least-squares fit of the model to a log,
 a stiction compensation method), ``study`` (the paper's Tables I and II
 through dask, :mod:`mdfpyomo.loop.tables`), ``stiction`` (valve stiction and f_s
 from OP/PV/SP loop logs, :mod:`mdfpyomo.loopid.cli`) and ``doctor`` (checks the
-installation, :mod:`mdfpyomo.doctor`). Other studies live in ``studies/``
-(``python studies/NAME/run.py``); the library never imports them.
+installation, :mod:`mdfpyomo.doctor`); ``serve``, ``run`` and ``certs`` put
+the controller on a live plant over OPC UA (:mod:`mdfpyomo.live.cli`). Other
+studies live in ``studies/`` (``python studies/NAME/run.py``); the library
+never imports them.
 
 Options shared by the commands mean the same everywhere
 (:mod:`mdfpyomo.options`); every path is checked when the command line is
@@ -34,7 +36,7 @@ from mdfpyomo import interrupt
 if __name__ == "__main__":  # python -m mdfpyomo.cli; the command starts in mdfpyomo.entry
     interrupt.install_early()  # before the imports below
 
-from mdfpyomo.loop.methods import METHODS  # noqa: E402
+from mdfpyomo.loop.methods import BASELINE_HELP, BASELINE_METHODS, METHODS  # noqa: E402
 from mdfpyomo.options import add_out, add_quiet, add_seed, number  # noqa: E402
 from mdfpyomo.parameters import DEFAULT_CONTROLLER_PARAMS, ParameterError  # noqa: E402
 from mdfpyomo.paths import PathError, check_distinct, input_file  # noqa: E402
@@ -188,11 +190,16 @@ def _add_fit(sub) -> None:
 
 def _add_loop(sub) -> None:
     p = sub.add_parser("loop", help="run MHE + NMPC in closed loop against the plant")
-    p.add_argument("--method", choices=LOOP_METHODS, default="perfect",
+    p.add_argument("--method", choices=LOOP_METHODS + BASELINE_METHODS, default="perfect",
                    help="; ".join(f"{name}: {row.help}"
                                   + (f" (--set {', '.join(row.settings)})" if row.settings else "")
                                   for name, row in METHODS.items())
-                   + " (docs/compensation.md, docs/mip.md; default perfect)")
+                   + "; " + "; ".join(f"{k}: {v}" for k, v in BASELINE_HELP.items())
+                   + " (docs/compensation.md, docs/mip.md, docs/own-process.md; default perfect)")
+    p.add_argument("--model", metavar="LOOP.toml", type=input_file("loop model file"),
+                   default=None,
+                   help="run on this loop's model and plant instead of the dryer: the file "
+                        "`mdfpyomo stiction LOG --write-model` writes (docs/own-process.md)")
     _add_compensation_options(p)
     _add_estimator(p)
     p.add_argument("--scenario", choices=("steps", "noise", "noise-paper"), default="steps",
@@ -213,20 +220,26 @@ def _add_loop(sub) -> None:
                    help="height of a spike fault, in noise deviations of the signal (default 60)")
     p.add_argument("--drift-rate", type=number, default=None, metavar="SIGMAS_PER_MIN",
                    help="rate of a drift fault, noise deviations per minute (default 4)")
-    p.add_argument("--solver", choices=("scip", "mindtpy", "pattern", "gurobi"), default="scip",
+    p.add_argument("--solver", choices=("scip", "mindtpy", "pattern", "gurobi", "highs"),
+                   default="scip",
                    help="solver of --method mip (default scip; pattern: the candidate "
-                        "incumbents alone, each a fixed-pattern NLP; gurobi: the linearised "
-                        "MIQP only)")
+                        "incumbents alone, each a fixed-pattern NLP; gurobi, highs: the "
+                        "linearised MIQP only, highs as a tangent-plane MILP)")
     p.add_argument("--mip-formulation", choices=("minlp", "miqp"), default=None,
                    help="problem of --method mip: minlp (the collocated dryer) or miqp (the "
                         "dryer linearised about the previous plan, condensed to the flap "
-                        "positions; gurobi or scip) (default: miqp for gurobi, else minlp)")
+                        "positions; gurobi, scip or highs) (default: miqp for gurobi, scip "
+                        "and highs, minlp for mindtpy and pattern)")
     p.add_argument("--miqp-form", choices=("auto", "objective", "epigraph"), default="auto",
                    help="how the MIQP writes its convex cost (default auto: objective for "
                         "gurobi, epigraph for scip; docs/mip.md)")
-    p.add_argument("--mip-record", metavar="DIR", default=None,
-                   help="write every MIQP to DIR/stepNNNN.json (for "
-                        "studies/mip_vs_smooth/same_problem.py)")
+    p.add_argument("--mip-binary-moves", type=int, default=None, metavar="N",
+                   help="highs, scip: model (1)'s binaries on the first N moves of the "
+                        "solver's search, the later moves the direct link (default 1; 11: "
+                        "every move; docs/mip.md)")
+    p.add_argument("--mip-record", "--record-mip", metavar="DIR", default=None,
+                   help="write every MIQP to DIR/stepNNNN.json and what the step did with "
+                        "it to stepNNNN.outcome.json (for `study mip-gap DIR`)")
     p.add_argument("--mip-time-limit", type=number, default=4.0, metavar="S",
                    help="time limit of one MIP solve, s (default 4)")
     p.add_argument("--mip-transformation", choices=("bigm", "hull"), default="bigm",
@@ -247,6 +260,12 @@ def _run_loop(args) -> int:
     # the options are checked before the loop's imports and work
     if args.duration is not None and args.duration < 10:
         raise UsageError(f"--duration must be at least 10 s, got {args.duration:g}")
+    if args.model is not None:
+        from mdfpyomo.loop.model_cli import run_model
+
+        return run_model(args)
+    if args.method in BASELINE_METHODS:
+        raise UsageError(f"--method {args.method} runs on a loop model only (--model LOOP.toml)")
     faults, sizes = _faults(args)
     from mdfpyomo.loop.outputs import write_run
     from mdfpyomo.loop.runner import LoopConfig, run_loop
@@ -311,11 +330,13 @@ def _mip_config(args):
         raise UsageError(f"--mip-time-limit must be positive, got {args.mip_time_limit:g}")
     from mdfpyomo.control.mip_nmpc import MIPConfig
 
-    formulation = args.mip_formulation or ("miqp" if args.solver == "gurobi" else "minlp")
+    formulation = args.mip_formulation or ("miqp" if args.solver in ("gurobi", "scip", "highs")
+                                           else "minlp")
     try:
         return MIPConfig(solver=args.solver, formulation=formulation,
                          time_limit=args.mip_time_limit, miqp_form=args.miqp_form,
-                         record=args.mip_record, transformation=args.mip_transformation)
+                         record=args.mip_record, transformation=args.mip_transformation,
+                         binary_moves=args.mip_binary_moves)
     except ValueError as exc:
         raise UsageError(f"--solver {args.solver} --mip-formulation {formulation}: {exc}") from None
 
@@ -381,7 +402,8 @@ def _add_study(sub) -> None:
                                    "(beside the paper's values), figure.png and one folder "
                                    "per run (docs/compensation.md).")
     p.add_argument("table",
-                   choices=("table1", "table2", "table2-paper", "mip", "mip-noise", "robustness"),
+                   choices=("table1", "table2", "table2-paper", "mip", "mip-noise", "robustness",
+                            "loops", "mip-gap"),
                    help="table1: step test, 5 methods; table2: noise test, 4 methods x seeds; "
                         "table2-paper: the same with only the paper's noise processes "
                         "(sensors, T_hot, X before the cyclones); "
@@ -389,7 +411,18 @@ def _add_study(sub) -> None:
                         "each solver (docs/mip.md); mip-noise: the same on the noise test "
                         "(default 5 seeds); robustness: the step test with controller "
                         "models around --params (tau x0.5..x2, K_f, gamma1, K_T off, jointly, "
-                        "and the nominal file) x methods (docs/closed-loop.md)")
+                        "and the nominal file) x methods (docs/closed-loop.md); loops: the "
+                        "methods on identified loops, LOOP.toml files after the name "
+                        "(docs/own-process.md); mip-gap: the recorded MIQPs of folders "
+                        "written by `loop --method mip --record-mip DIR`, solved to a proven "
+                        "optimum, every answer's gap to it (docs/mip.md)")
+    p.add_argument("models", nargs="*", metavar="LOOP.toml",
+                   help="loops only: loop model files (`mdfpyomo stiction --write-model`); "
+                        "mip-gap: the recorded folders")
+    p.add_argument("--max-problems", type=int, default=40, metavar="N",
+                   help="mip-gap only: problems per folder, evenly spaced (default 40)")
+    p.add_argument("--gap-time-limit", type=number, default=300.0, metavar="S",
+                   help="mip-gap only: time limit of one offline solve, s (default 300)")
     p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
                    help="run only these of the table's methods (default all; robustness: "
                         "perfect nocomp mpc-windup, and any --method of `loop`)")
@@ -427,6 +460,14 @@ def _run_study(args) -> int:
         raise UsageError(f"--seeds must be at least 1, got {args.seeds}")
     if args.workers is not None and args.workers < 0:
         raise UsageError(f"--workers must be 0 or more, got {args.workers}")
+    if args.table == "mip-gap":
+        return _run_mip_gap(args)
+    if args.table == "loops":
+        from mdfpyomo.loop.model_cli import run_loops_study
+
+        return run_loops_study(args)
+    if args.models:
+        raise UsageError(f"{args.models[0]}: loop model files go with `study loops` only")
     comp, controller = _compensation(args)
     if args.estimator != "offset-free":
         controller["estimator"] = args.estimator
@@ -454,6 +495,24 @@ def _run_study(args) -> int:
     return 0
 
 
+def _run_mip_gap(args) -> int:
+    """``study mip-gap DIR...``: the certificate of docs/mip.md."""
+    if not args.models:
+        raise UsageError("mip-gap needs folders recorded by `loop --method mip --record-mip DIR`")
+    if args.max_problems < 1:
+        raise UsageError(f"--max-problems must be at least 1, got {args.max_problems}")
+    from mdfpyomo.control.mip_gap import run_mip_gap
+
+    try:
+        run_mip_gap([Path(d) for d in args.models], Path(args.out), args.max_problems,
+                    time_limit=args.gap_time_limit, progress=lambda line: print(line, flush=True))
+    except FileNotFoundError as exc:
+        raise UsageError(str(exc)) from None
+    print(Path(args.out, "mip_gap.md").read_text())
+    print(f"wrote {args.out}/mip_gap.csv, mip_gap.md")
+    return 0
+
+
 def _add_stiction(sub) -> None:
     from mdfpyomo.loopid.cli import add_parser
 
@@ -464,6 +523,12 @@ def _add_doctor(sub) -> None:
     from mdfpyomo.doctor import add_parser
 
     add_parser(sub)
+
+
+def _add_live(sub) -> None:
+    from mdfpyomo.live.cli import add_parsers
+
+    add_parsers(sub)  # serve, run, certs (docs/deployment.md)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -479,6 +544,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_study(sub)
     _add_stiction(sub)
     _add_doctor(sub)
+    _add_live(sub)
     return parser
 
 

@@ -161,7 +161,8 @@ class ProcessMHE:
     def _state_sigmas(self) -> dict:
         given = dict(self.cfg.sigma_states)
         noise = {o.name: o.noise for o in self.model.measured}
-        ss = solve_steady(self.model)
+        rest = [s for s in self.states if s not in given and s not in noise]
+        ss = solve_steady(self.model) if rest else {}
         return {s: given.get(s, 2.0 * noise[s] if s in noise
                              else max(0.1 * abs(ss.get(s, 1.0)), 1e-3)) for s in self.states}
 

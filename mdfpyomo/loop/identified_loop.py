@@ -3,9 +3,10 @@
 The scenario: three set-point windows of W samples each, the log's mean set
 point r0, then r0 + dr, then r0 - dr, with dr = 10 % of the log's PV range
 (smaller where the valve would leave 5..95 %), and W long enough for the
-process to settle under the slowest controller: W = clamp(ceil(8 (T +
-theta) / ts), 40, 150) for a FOPDT, clamp(ceil(30 theta / ts) + 40, 40, 150)
-for an integrator.  The plant (:mod:`mdfpyomo.plant.loop_plant`) starts at
+process to settle and then to rest, so that what stiction costs at rest
+(its offsets and cycles) weighs against the set-point transients: W =
+clamp(ceil(15 (T + theta) / ts), 60, 200) samples for a FOPDT,
+clamp(ceil(40 theta / ts) + 60, 60, 200) for an integrator.  The plant (:mod:`mdfpyomo.plant.loop_plant`) starts at
 rest at r0; its valve sticks with the identified band (or is perfect for
 ``perfect``), its load walks with the identified size, its PV carries the
 identified noise.
@@ -39,10 +40,10 @@ def window_samples(lm: LoopModel) -> int:
     """The length of one set-point window, samples (module docstring)."""
     theta = lm.delay * lm.sample_time
     if lm.kind == "fopdt":
-        w = math.ceil(8.0 * (lm.T + theta) / lm.sample_time)
+        w = math.ceil(15.0 * (lm.T + theta) / lm.sample_time)
     else:
-        w = math.ceil(30.0 * theta / lm.sample_time) + 40
-    return int(min(max(w, 40), 150))
+        w = math.ceil(40.0 * theta / lm.sample_time) + 60
+    return int(min(max(w, 60), 200))
 
 
 def loop_scenario(lm: LoopModel) -> tuple[list, float]:

@@ -110,6 +110,15 @@ METHODS: dict[str, Method] = {
 }
 
 
+#: Baselines that run only on a process model (``loop --model``): the loop's own PI,
+#: and Hägglund's knocker on it (:mod:`mdfpyomo.control.pi`).
+BASELINE_METHODS = ("pi", "pi-knocker")
+BASELINE_HELP = {"pi": "the loop's own PI (read from its log, else SIMC from the model); "
+                       "--model only",
+                 "pi-knocker": "that PI with Hägglund's knocker (pulses of f_s every 3 "
+                               "samples); --model only"}
+
+
 def method(name: str) -> Method:
     """The row of ``name``; a ValueError naming the known methods otherwise."""
     if name not in METHODS:

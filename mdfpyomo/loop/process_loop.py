@@ -40,6 +40,7 @@ import pandas as pd
 
 from mdfpyomo.control.process_nmpc import ProcessNMPC, ProcessNMPCConfig
 from mdfpyomo.estimation.process_mhe import ProcessMHE, ProcessMHEConfig
+from mdfpyomo.loop.methods import BASELINE_METHODS
 from mdfpyomo.loop.metrics import ise, wear
 from mdfpyomo.process.interface import ProcessModel
 from mdfpyomo.stiction.settings import CompensationConfig, scaled_to_band
@@ -50,7 +51,7 @@ log = logging.getLogger("mdfpyomo.loop")
 #: The NMPC methods a process model runs (the dryer's MIP is not one of them).
 NMPC_METHODS = ("perfect", "nocomp", "ext-windup", "mpc-windup", "db-penalty", "tanh-model")
 #: The loop's own controller as the baseline, and a model-free compensation on it.
-PI_METHODS = ("pi", "pi-knocker")
+PI_METHODS = BASELINE_METHODS
 MODEL_METHODS = NMPC_METHODS + PI_METHODS
 
 

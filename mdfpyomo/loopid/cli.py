@@ -3,7 +3,8 @@
 ::
 
     mdfpyomo stiction PATH... [--out DIR] [--workers N | --scheduler ADDRESS]
-                      [--write-params FILE.toml] [--threshold SCORE]
+                      [--write-params FILE.toml] [--write-model LOOP.toml]
+                      [--threshold SCORE]
                       [--threshold-integrating SCORE]
                       [--process auto|fopdt|integrating] [--refine gdp|none|smooth] [--quiet]
 
@@ -68,6 +69,11 @@ def add_parser(subparsers) -> None:
                             "CPUs)); 0 runs everything in this process")
     where.add_argument("--scheduler", metavar="ADDRESS", default=None,
                        help="address of an existing dask scheduler, e.g. tcp://host:8786")
+    p.add_argument("--write-model", metavar="LOOP.toml", default=None,
+                   help="write the identified loop as a model (process kind and parameters, "
+                        "dead time, noise, f_s, operating range, the loop's PI) for "
+                        "`mdfpyomo loop --model`; needs one identified loop "
+                        "(docs/own-process.md)")
     p.add_argument("--write-params", metavar="FILE.toml", default=None,
                    help="write the f_s found into FILE's [stiction] table (created if "
                         "missing; its other values kept); needs one identified loop")
@@ -119,9 +125,26 @@ def run(args) -> int:
           f"loops identified; {summary['wall_s']:.1f} s, {summary['where']})")
     if args.write_params and ok:
         write_f_s(args.write_params, ok)
+    if args.write_model and ok:
+        write_model(args.write_model, ok)
     if not ok:
         return 2
     return 0
+
+
+def write_model(path: str, ok: list[dict]) -> None:
+    """Write the one identified loop as a loop-model TOML (:mod:`mdfpyomo.process.loop_model`)."""
+    from mdfpyomo.process.identified import loop_model_from_result
+    from mdfpyomo.process.loop_model import write_loop_model
+
+    if len(ok) != 1:
+        raise ParameterError(f"--write-model {path}: {len(ok)} loops identified; a loop "
+                             "model needs exactly one")
+    lm = loop_model_from_result(ok[0])
+    write_loop_model(lm, path, header=f"loop model written by `mdfpyomo stiction "
+                     f"{ok[0]['path']} --write-model` (docs/own-process.md)")
+    print(f"wrote {path}: {lm.kind}, K {lm.K:.4g}, T {lm.T:.4g} s, dead time {lm.delay} "
+          f"samples, f_s {lm.f_s:.3g} %, noise {lm.noise:.3g}")
 
 
 def write_f_s(path: str, ok: list[dict]) -> None:

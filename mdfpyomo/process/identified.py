@@ -16,8 +16,7 @@ T on a geometric grid and d within two samples of the identification's, K,
 c0, c1 by least squares.  The residual r = PV - PV^ gives the noise: the
 measurement noise from its sample-to-sample differences, std(diff r)/sqrt 2,
 and the load's random walk from its 10-sample moving average, as % of valve
-(std of the average's differences over |K|, per sample; |K| ts for an
-integrator).  Rough, and said so in docs/own-process.md.  The loop's own PI
+(:func:`noise_levels`).  Rough, and said so in docs/own-process.md.  The loop's own PI
 is read from the log where the log shows one (:func:`mdfpyomo.control.pi.pi_from_log`,
 in % of the span per PV unit).
 """
@@ -76,13 +75,19 @@ def fit_output_error(x: np.ndarray, pv: np.ndarray, ts: float, kind: str,
 
 
 def noise_levels(r: np.ndarray, K: float, kind: str, ts: float) -> tuple[float, float]:
-    """(measurement noise in PV units, load random walk in % per sample) from a residual."""
+    """(measurement noise in PV units, load random walk in % per sample) from a residual.
+
+    The load seen at the valve is r's w-sample moving average over K (FOPDT),
+    or its rate over K ts (an integrator integrates the load); its random
+    walk's deviation per sample is that of its w-sample increments over sqrt(w).
+    """
     noise = float(np.std(np.diff(r)) / math.sqrt(2.0))
     w = min(10, max(len(r) // 5, 1))
-    slow = np.convolve(r, np.ones(w) / w, mode="valid")
-    gain = abs(K) * (ts if kind == "integrating" else 1.0)
-    load = float(np.std(np.diff(slow[::w])) / max(gain, 1e-12) / math.sqrt(w)) if len(slow) > 2 * w else 0.0
-    return noise, load
+    slow = np.convolve(r, np.ones(w) / w, mode="valid")[::w]
+    load = slow / K if kind == "fopdt" else np.diff(slow) / (w * ts * K)
+    if len(load) < 3:
+        return noise, 0.0
+    return noise, float(np.std(np.diff(load)) / math.sqrt(w))
 
 
 def loop_model_from_result(res: dict, name: str | None = None) -> LoopModel:

@@ -27,6 +27,7 @@ from pathlib import Path
 import pyomo.environ as pyo
 from pyomo.dae import DerivativeVar
 
+from mdfpyomo.parameters import ParameterError
 from mdfpyomo.process.interface import (ControlledOutput, Disturbance, ManipulatedInput,
                                         MeasuredOutput, Parameter, ProcessModel)
 
@@ -34,7 +35,7 @@ from mdfpyomo.process.interface import (ControlledOutput, Disturbance, Manipulat
 KINDS = ("fopdt", "integrating")
 
 
-class LoopModelError(ValueError):
+class LoopModelError(ParameterError):
     """A loop-model file that cannot be used (one line naming the file and the key)."""
 
 
@@ -145,12 +146,17 @@ def build_loop_block(b, time, lm: LoopModel) -> None:
 def loop_process(lm: LoopModel, setpoint: float | None = None) -> ProcessModel:
     """The :class:`ProcessModel` of an identified loop.
 
-    Weights: PV errors in units of the log's PV range (``pv_scale``), valve
-    moves in %, so that one tuning serves loops of any units; the offset
-    cost w_sp is large (offset-free when the set point can be reached).
+    The cost is written in valve equivalents, so that the dryer's tuning
+    carries over to a loop of any units and gain: a PV error e costs as the
+    valve move that causes it, (e / k_eff)^2, with k_eff = |K| for a FOPDT
+    and |K| max(4 theta, 10 ts) for an integrator (the PV that a 1 % offset
+    moves in that time).  Then w_y = 1 / k_eff^2, w_u = 0.5 per %^2 and
+    w_sp = 200 / k_eff, the dryer's w_X, w_u and w_sp with 1 % of valve for
+    1 point of X_f (docs/own-process.md).
     """
-    scale = lm.pv_scale
     lo, hi = 0.0, 100.0
+    theta = lm.delay * lm.sample_time
+    k_eff = abs(lm.K) * (1.0 if lm.kind == "fopdt" else max(4.0 * theta, 10.0 * lm.sample_time))
     params = [Parameter("K", lm.K)]
     if lm.kind == "fopdt":
         params += [Parameter("T", lm.T), Parameter("c0", lm.c0)]
@@ -161,11 +167,11 @@ def loop_process(lm: LoopModel, setpoint: float | None = None) -> ProcessModel:
         name=lm.name,
         build=lambda b, time: build_loop_block(b, time, lm),
         inputs=(ManipulatedInput("valve", lo, hi, du_max=20.0, nominal=nominal, sticky=True,
-                                 f_s=lm.f_s, delay=lm.delay, w_u=0.05,
+                                 f_s=lm.f_s, delay=lm.delay, w_u=0.5,
                                  actuator="control valve"),),
         controlled=(ControlledOutput("PV", lm.setpoint if setpoint is None else setpoint,
-                                     weight=100.0 / scale ** 2, w_sp=2000.0 / scale),),
-        measured=(MeasuredOutput("PV", max(lm.noise, 1e-6 * scale)),),
+                                     weight=1.0 / k_eff ** 2, w_sp=200.0 / k_eff),),
+        measured=(MeasuredOutput("PV", max(lm.noise, 1e-6 * lm.pv_scale)),),
         disturbances=(Disturbance("load", 0.0, measured=False,
                                   sigma_step=max(lm.load_sigma, 0.02),
                                   sigma_prior=max(5 * lm.load_sigma, 0.5)),),

@@ -21,6 +21,7 @@ from pyomo.dae import ContinuousSet
 from pyomo.dae.flatten import flatten_dae_components
 
 from mdfpyomo import solver
+from mdfpyomo.model.elimination import used_vars
 from mdfpyomo.process.interface import ProcessModel, differential_states
 
 #: The point of the steady-state block that holds the steady state.
@@ -77,7 +78,11 @@ def solve_steady(model: ProcessModel, inputs: dict | None = None,
 
     Returns
     -------
-    dict of every role's and state's steady value (:func:`steady_values`).
+    dict of every role's and state's steady value (:func:`steady_values`).  A state
+    that no steady equation determines (an integrator's level) keeps its
+    ``initial_states`` value; an integrator whose inputs do not balance has no
+    steady state, and the equation that says so is then not solved (the
+    values are a start, not a rest).
     """
     m = pyo.ConcreteModel(name=f"{model.name}-steady")
     m.ss = pyo.Block()
@@ -89,5 +94,8 @@ def solve_steady(model: ProcessModel, inputs: dict | None = None,
     for name, v in model.initial_states.items():
         m.ss.component(name)[POINT].set_value(float(v))
     m.obj = pyo.Objective(expr=0.0)
-    solver.solve(m)
+    # an integrating state appears in no steady equation once the inputs are fixed
+    # (0 = K (u + d - u_bal) holds or not): it keeps its start
+    if any(not v.fixed for v in used_vars(m)):
+        solver.solve(m)
     return steady_values(m.ss, model)
