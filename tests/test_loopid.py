@@ -133,7 +133,8 @@ def test_score_sign_sticky_against_linear_valve(tmp_path):
     for f_s in (0.0, 1.0):
         path = tmp_path / f"l{f_s}.csv"
         write_loop_csv(simulate_loop(random_loop("fopdt", f_s, 0.2, 0)), path)
-        scores[f_s] = identify(read_loop(path)).score
+        # the grid alone: the refinement can only raise a detected loop's score
+        scores[f_s] = identify(read_loop(path), IdentConfig(refine="none")).score
     assert scores[1.0] > THRESHOLD > scores[0.0] >= 0.0
 
 
@@ -242,8 +243,8 @@ def test_plain_csv_process_is_chosen_with_stiction(tmp_path):
     write_loop_csv(simulate_loop(random_loop("integrating", 2.0, 0.5, 0)), path)
     log = read_loop(path)
     assert log.kind == "?"
-    assert identify(log, IdentConfig(select="linear")).process == "fopdt"
-    r = identify(log)
+    assert identify(log, IdentConfig(select="linear", refine="none")).process == "fopdt"
+    r = identify(log, IdentConfig(refine="none"))
     assert r.process == "integrating"
     assert abs(r.f_s - 2.0) <= 0.3 * 2.0 and r.sticky
 
@@ -260,3 +261,60 @@ def test_disjunctive_window_has_the_most_slips():
     k0 = gdp_fit._window(x, 30, 20)
     assert 51 <= k0 <= 60
     assert np.count_nonzero(np.diff(x[k0 - 1:k0 + 30])) == 3
+
+
+# --- disturbances and the two-parameter valve ---------------------------------------
+
+def test_he_model_jump_and_band():
+    from mdfpyomo.loopid.model import stick_slip as play
+    from mdfpyomo.stiction.two_parameter import s_and_j, stick_slip_he
+
+    # f_s 1, f_d 0.4: a slow ramp up slips when it leads by > 1 and lands 0.4 short
+    u = np.round(np.arange(0, 3.05, 0.1), 10)
+    x = play(u, 1.0, 0.0, f_d=0.4)
+    assert x[10] == 0.0 and x[11] == pytest.approx(0.7)        # a jump J = f_s - f_d = 0.6
+    # a reversal must cross S = f_s + f_d below the last command to move the valve
+    top = x[-1]
+    assert stick_slip_he(u[-1] - 1.0, top, 1.0, 0.4) == top
+    assert stick_slip_he(top - 1.01, top, 1.0, 0.4) == pytest.approx(top - 1.01 + 0.4)
+    assert s_and_j(1.0, 0.4) == pytest.approx((1.4, 0.6))
+    # f_d = 0 is model (1)
+    assert np.array_equal(play(u, 1.0, 0.0, f_d=0.0), stick_slip(u, 1.0, 0.0))
+
+
+def test_oscillation_frequency_and_basis():
+    from mdfpyomo.loopid.model import disturbance_basis, oscillation_frequency
+
+    k = np.arange(751)
+    rng = np.random.default_rng(0)
+    y = 0.01 * k + np.sin(2 * np.pi * k / 37.0 + 1.0) + 0.3 * rng.standard_normal(751)
+    assert 2 * np.pi / oscillation_frequency(y) == pytest.approx(37.0, rel=0.02)
+    D = disturbance_basis(751, 4, 2 * np.pi / 37.0)
+    assert D.shape == (751, 6)
+    # the cosines are orthogonal over the log, and slow: period 2N / j
+    G = D[:, :4].T @ D[:, :4]
+    assert np.allclose(G - np.diag(np.diag(G)), 0.0, atol=1e-8)
+
+
+def test_external_oscillation_with_a_healthy_valve_is_not_sticky(tmp_path):
+    # a clean FOPDT loop with an oscillation of 1.8 % at the valve (period 560 s): without
+    # the oscillation term the fit with stiction explains it (score 15.3 > 5, flagged)
+    loop = random_loop("fopdt", 0.0, 0.05, 0, scenario="oscillation")
+    path = tmp_path / "osc.csv"
+    write_loop_csv(simulate_loop(loop), path)
+    r = identify(read_loop(path), IdentConfig(process="fopdt", refine="none"))
+    assert not r.sticky and r.score < THRESHOLD
+    assert r.osc_period == pytest.approx(loop.osc_period, rel=0.1)
+
+
+def test_he_valve_is_told_from_model_1(tmp_path):
+    # a He valve f_s 2 %, f_d 1 % (S = 3, J = 1): He's model wins the BIC (by 2), its
+    # (S, J) are found and f_s is its static band; the widened interval holds the
+    # profile's (model (1) alone gives f_s 1.65 %)
+    path = tmp_path / "he.csv"
+    write_loop_csv(simulate_loop(random_loop("fopdt", 2.0, 0.05, 1, f_d=1.0)), path)
+    r = identify(read_loop(path), IdentConfig(process="fopdt", refine="none"))
+    assert r.sticky and r.valve_model == "he" and r.bic_he < 0
+    assert abs(r.S - 3.0) <= 0.3 * 3.0 and abs(r.J - 1.0) <= 0.3
+    assert abs(r.f_s - 2.0) <= 0.3 * 2.0 and r.f_s != r.f_s_model1
+    assert r.f_s_lo <= r.f_s_lo_profile <= r.f_s <= r.f_s_hi_profile <= r.f_s_hi

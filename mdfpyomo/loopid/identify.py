@@ -16,15 +16,21 @@ Process (discrete, sample k, dead time d samples), output-error form:
 (c1 k: the unmeasured inflow's imbalance), plus ``ar_pv`` = 2 past PVs among the
 regressors, PV^(k) += phi_1 PV(k-1) + phi_2 PV(k-2) (an ARX part: in closed loop OP
 is a function of past PV, and without these terms a fast linear fit wins by
-using OP as a stand-in for PV's own past; measured in docs/stiction-id.md).
+using OP as a stand-in for PV's own past; measured in docs/stiction-id.md), plus
+the disturbance D(k) gamma (:mod:`mdfpyomo.loopid.model`): ``load_terms`` slow
+cosines for a load that drifts over the log, and sin/cos at PV's dominant
+frequency for an oscillation entering from outside (``oscillation``).  D is the
+same in the fits with and without stiction, so the score asks whether the valve
+explains more than "no stiction plus that disturbance".
 The residual r = PV - PV^ is taken as AR(1) noise, so the fit minimises the
 whitened residual e(k) = r(k) - rho r(k-1), rho on a grid: up to 0.9 for a
 self-regulating process (a stationary disturbance), up to 0.995 for an integrating
 one (its load disturbance is integrated)::
 
-    SSE(f_s) = min over (s0, a, d, rho; K, c0, c1, phi) of sum_k e(k)^2
+    SSE(f_s) = min over (s0, a, d, rho; K, c0, c1, phi, gamma) of sum_k e(k)^2
 
-(a, d, rho, s0 on grids; K, c0, c1, phi by linear least squares at every grid point).
+(a, d, rho, s0 on grids; K, c0, c1, phi, gamma by linear least squares at every grid
+point).
 
 Detection score: the log-likelihood ratio of the Gaussian fits per sample,
 
@@ -36,11 +42,14 @@ for an integrating one (docs/stiction-id.md: chosen on stiction-free synthetic l
 of seeds the synthetic check does not use, and checked on the development set).  The
 interval of f_s is the profile-likelihood interval
 {f_s : N ln(SSE(f_s) / SSE_min) <= chi2_1(level)} (Wilks, chi-square with one degree of
-freedom; N the samples fitted).  With ``refine`` the grid optimum is refined in
+freedom; N the samples fitted), widened on a sticky loop by the persistence of
+the residuals' loss differences (Newey-West, :func:`hac_interval`).  With ``refine`` the grid optimum is refined in
 Pyomo: ``smooth``, the smoothed model (2)-(3) as one NLP (:mod:`mdfpyomo.loopid.pyomo_fit`),
 or ``gdp`` (the default), the disjunctions of model (1) with f_s continuous as one MILP
 over a window (:mod:`mdfpyomo.loopid.gdp_fit`); either only proposes an f_s, which joins
-the profile.
+the profile.  On a sticky loop He's two-parameter model (f_s, f_d)
+(:mod:`mdfpyomo.stiction.two_parameter`) is fitted too and kept if its BIC,
+N ln SSE + ln N for the extra f_d, is lower (:func:`_two_parameter`).
 
 A PV that never changes while OP moves is a valve that never slipped
 (:func:`_never_moved`).
@@ -55,6 +64,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.stats import chi2
 
+from mdfpyomo.estimation.hac import andrews_bandwidth, long_run_sum
 from mdfpyomo.loopid.model import disturbance_basis, oscillation_frequency, response, stick_slip
 from mdfpyomo.loopid.reader import LoopLog
 
@@ -101,6 +111,16 @@ class IdentConfig:
     select : how a loop of unknown kind gets its process: ``stiction``, the lower BIC
         of the two fits with stiction, or ``linear``, that of the fits without
         (:func:`select_process`; measured in docs/stiction-id.md).
+    load_terms : cosines of the slow-load basis shared by the fits with and without
+        stiction (:func:`mdfpyomo.loopid.model.disturbance_basis`; 0: none).
+    oscillation : add sin/cos at PV's dominant frequency to that basis (an external
+        oscillation, :func:`mdfpyomo.loopid.model.oscillation_frequency`).
+    two_parameter : on a loop found sticky, also fit He's (f_s, f_d) model and keep it
+        if its BIC (one parameter more) is lower.
+    fd_ratios : f_d / f_s values tried for He's model.
+    hac : widen the f_s interval by what the residuals show (the likelihood ratio
+        deflated by the Newey-West inflation of the loss differences,
+        :func:`hac_interval`).
     """
 
     n_fs: int = 240
@@ -118,8 +138,11 @@ class IdentConfig:
     ar_pv: int = 2
     process: str = "auto"
     select: str = "stiction"
-    load_terms: int = 0
-    oscillation: bool = False
+    load_terms: int = 4
+    oscillation: bool = True
+    two_parameter: bool = True
+    fd_ratios: tuple = (0.25, 0.5, 0.75)
+    hac: bool = True
 
     def threshold_of(self, process: str) -> float:
         """The detection threshold for a loop with ``process`` (a PROCESS_KINDS name)."""
@@ -155,6 +178,21 @@ class Identification:
     wall_s : time of the identification, s.
     method : ``grid``, ``grid+gdp`` / ``grid+smooth`` (the refinement moved f_s) or
         ``constant PV``.
+    valve_model : ``model1`` or ``he``: which valve model the BIC prefers on a sticky
+        loop (He's (f_s, f_d), :func:`_two_parameter`).  Where ``he``, f_s, its
+        interval, params (with ``f_d``), x_sim and pv_sim are He's: f_s is the static
+        band (a command more than f_s from the position moves the valve), the f_s a
+        controller built on model (1) needs.
+    S, J : Choudhury's deadband+stickband and slip jump of that model, % of OP span
+        (He's: S = f_s + f_d, J = f_s - f_d; model (1): S = J = f_s).
+    f_s_model1 : the f_s of the model (1) fit, % of span (= f_s unless He's won).
+    f_s_he, f_d_he : He's fit, % of span (nan where it was not fitted).
+    bic_he : BIC of He's fit minus model (1)'s (< 0: He's is preferred; nan: not fitted).
+    f_s_lo_profile, f_s_hi_profile : the profile-likelihood interval before the
+        widening (``IdentConfig.hac``), % of span.
+    load : peak-to-peak of the fitted slow load (the cosines of D), PV units.
+    osc_amp, osc_period : amplitude (PV units) and period (s) of the fitted
+        oscillation term (0 and inf without one).
     """
 
     process: str
@@ -175,6 +213,18 @@ class Identification:
     wall_s: float = 0.0
     method: str = "grid"
     notes: list = field(default_factory=list)
+    valve_model: str = "model1"
+    S: float = math.nan
+    J: float = math.nan
+    f_s_model1: float = math.nan
+    f_s_he: float = math.nan
+    f_d_he: float = math.nan
+    bic_he: float = math.nan
+    f_s_lo_profile: float = math.nan
+    f_s_hi_profile: float = math.nan
+    load: float = 0.0
+    osc_amp: float = 0.0
+    osc_period: float = math.inf
 
 
 def op_span(op: np.ndarray) -> tuple[float, float]:
@@ -215,7 +265,16 @@ class _Fitter:
         self.skip = max(cfg.delays) + 1
         self.lags = cfg.lags if kind == "fopdt" else (math.inf,)
         self.D = np.empty((len(y), 0)) if D is None else D
+        self._cache = {}
+        # for the SSEs only (the coefficients come from _theta): PV and its lags
+        # about PV's mean and every regressor to unit norm, which changes no fit (the
+        # constant is a column) but keeps the Gram matrices well conditioned
         F = self._fixed()
+        lagged = slice(F.shape[1] - 1 - self.cfg.ar_pv - self.D.shape[1],
+                       F.shape[1] - 1 - self.D.shape[1])
+        F[:, lagged] -= y.mean()
+        F[:, -1] -= y.mean()
+        F[:, :-1] /= np.maximum(np.linalg.norm(F[:, :-1], axis=0), 1e-300)
         self._F1, self._F0 = F[self.skip + 1:], F[self.skip:-1]
         F1, F0 = self._F1, self._F0
         q = F.shape[1] - 1
@@ -234,10 +293,16 @@ class _Fitter:
         starts = self.cfg.starts if f_s > 0 else (0.0,)
         for s0 in starts:
             x = self.positions(f_s, s0, f_d)
-            sse = self._fit_all(x)
-            r, j = np.unravel_index(int(np.argmin(sse)), sse.shape)
-            if sse[r, j] < best[0]:
-                best = (float(sse[r, j]), (s0, r, j), x)
+            # neighbouring bands and start positions often play the same positions
+            # (the profile is piecewise constant): fit each sequence once
+            key = x.tobytes()
+            if key not in self._cache:
+                sse = self._fit_all(x)
+                r, j = np.unravel_index(int(np.argmin(sse)), sse.shape)
+                self._cache[key] = (float(sse[r, j]), int(r), int(j))
+            v, r, j = self._cache[key]
+            if v < best[0]:
+                best = (v, (s0, r, j), x)
         sse, (s0, r, j), x = best
         lag, d = self.combos[j]
         theta = self._theta(x, lag, d, float(self.rhos[r]))
@@ -273,15 +338,18 @@ class _Fitter:
 
     def _fit_all(self, x: np.ndarray) -> np.ndarray:
         """Whitened SSE for every rho and (lag, d): sse[rho, combo] (class docstring)."""
-        Z = self._z(x)
+        Z = self._z(x) - x[0]           # a shift the constant takes (precision)
         Z1, Z0 = Z[self.skip + 1:], Z[self.skip:-1]
         F1, F0 = self._F1, self._F0
         q = F1.shape[1] - 1
         z11 = np.einsum("nj,nj->j", Z1, Z1)
         z10 = np.einsum("nj,nj->j", Z1, Z0)
         z00 = np.einsum("nj,nj->j", Z0, Z0)
-        c11, c00 = Z1.T @ F1, Z0.T @ F0
-        c10 = Z1.T @ F0 + Z0.T @ F1
+        # einsum, not BLAS: OpenBLAS threads these small products and, on a machine
+        # whose cores are busy, waits for them (7 times slower, measured)
+        c11 = np.einsum("nj,nq->jq", Z1, F1)
+        c00 = np.einsum("nj,nq->jq", Z0, F0)
+        c10 = np.einsum("nj,nq->jq", Z1, F0) + np.einsum("nj,nq->jq", Z0, F1)
         sse = np.empty((len(self.rhos), Z.shape[1]))
         for i, rho in enumerate(self.rhos):
             M, w, yy = self._shared[i]
@@ -291,7 +359,7 @@ class _Fitter:
             num = zy - zf @ w
             den = zz - np.einsum("jp,jp->j", zf @ M, zf)
             # a z inside the shared columns' span explains nothing more
-            ok = den > 1e-12 * np.maximum(zz, 1e-300)
+            ok = den > 1e-9 * np.maximum(zz, 1e-300)
             sse[i] = yy - np.where(ok, num ** 2 / np.where(ok, den, 1.0), 0.0)
         return np.maximum(sse, 0.0)
 
@@ -378,8 +446,8 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
         return _never_moved(log, u, span, cfg, t0)
     kind = choose_process(log, cfg)
 
-    D = disturbance_basis(len(y), cfg.load_terms,
-                          oscillation_frequency(y) if cfg.oscillation else 0.0)
+    omega = oscillation_frequency(y) if cfg.oscillation else 0.0
+    D = disturbance_basis(len(y), cfg.load_terms, omega)
     if kind == "by-fit" and cfg.select == "linear":
         kind = select_process(u, y, log.ts, cfg, D)
 
@@ -421,7 +489,133 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
             res.notes = notes
             if res.f_s != grid_f_s:
                 res.method = f"grid+{cfg.refine}"
+    if cfg.hac:
+        _widen(res, prof, fitter, span, cfg)
+    res.f_s_model1, res.S, res.J = res.f_s, res.f_s, res.f_s
+    if cfg.two_parameter and res.sticky:
+        res = _two_parameter(res, fitter, span, cfg)
+    _describe_disturbance(res, fitter, cfg, omega, log.ts)
     res.wall_s = time.perf_counter() - t0
+    return res
+
+
+def _describe_disturbance(res: Identification, fitter: _Fitter, cfg: IdentConfig,
+                          omega: float, ts: float) -> None:
+    """res.load, osc_amp, osc_period from the fitted disturbance coefficients."""
+    gamma = np.asarray(res.params.get("dist", []), dtype=float)
+    m = cfg.load_terms
+    if m and len(gamma) >= m:
+        res.load = float(np.ptp(fitter.D[:, :m] @ gamma[:m]))
+    if omega > 0 and len(gamma) == m + 2:
+        res.osc_amp = float(math.hypot(gamma[m], gamma[m + 1]))
+        res.osc_period = 2 * math.pi / omega * ts
+
+
+def _widen(res: Identification, prof: dict, fitter: _Fitter, span: float,
+           cfg: IdentConfig) -> None:
+    """Widen res's interval to :func:`hac_interval` (kept: the profile's, in *_profile)."""
+    res.f_s_lo_profile, res.f_s_hi_profile = res.f_s_lo, res.f_s_hi
+    if not res.sticky:
+        return
+    lo, hi = hac_interval(prof, fitter, cfg.level)
+    res.f_s_lo = min(res.f_s_lo, 100 * lo / span)
+    res.f_s_hi = max(res.f_s_hi, 100 * hi / span)
+
+
+def hac_interval(prof: dict, fitter, level: float) -> tuple[float, float]:
+    """The profile interval with the likelihood ratio deflated by the residuals' persistence.
+
+    For each f_s of the profile, outward from its minimiser f^, the loss
+    differences d(k) = e_f(k)^2 - e_f^(k)^2 of the whitened residuals
+    (``fitter.residuals``) give the inflation
+
+        phi(f) = V_NW(d) / V_0(d)   (>= 1 taken),
+
+    the Newey-West long-run variance of d (Bartlett kernel, Andrews' bandwidth;
+    :mod:`mdfpyomo.estimation.hac`, the dryer fit's) over its plain variance:
+    how much a misfit that persists over neighbouring samples overstates the
+    evidence of N independent ones.  The interval is where
+
+        N ln(SSE(f) / SSE_min) / phi(f) <= chi2_1(level).
+
+    Returns
+    -------
+    (lo, hi); the smallest f_s > 0 of the profile / inf where it never crosses.
+    """
+    crit = chi2.ppf(level, 1)
+    fs = np.array(sorted(prof))
+    sse = np.array([prof[f][0] for f in fs])
+    ib = int(np.argmin(sse))
+    e_best = fitter.residuals(prof[fs[ib]][1])
+    n = len(e_best)
+
+    def rejected(j: int) -> bool:
+        lr = n * math.log(max(sse[j], 1e-300) / max(sse[ib], 1e-300))
+        if lr <= crit:
+            return False
+        d = fitter.residuals(prof[fs[j]][1]) ** 2 - e_best ** 2
+        dc = (d - d.mean())[:, None]
+        v0 = float(dc[:, 0] @ dc[:, 0])
+        if v0 <= 0:
+            return True
+        phi = float(long_run_sum(dc, andrews_bandwidth(dc))[0, 0]) / v0
+        return lr / max(phi, 1.0) > crit
+
+    lo = fs[fs > 0][0]
+    for j in range(ib - 1, -1, -1):
+        if fs[j] <= 0:
+            break
+        if rejected(j):
+            lo = fs[j]
+            break
+    hi = math.inf
+    for j in range(ib + 1, len(fs)):
+        if rejected(j):
+            hi = fs[j]
+            break
+    return float(lo), float(hi)
+
+
+def _two_parameter(res: Identification, fitter: _Fitter, span: float,
+                   cfg: IdentConfig) -> Identification:
+    """He's (f_s, f_d) against model (1) on a sticky loop: the lower BIC names the valve.
+
+    f_s on 17 geometric points over 0.6..2.5 times model (1)'s, f_d = r f_s for
+    r in ``cfg.fd_ratios`` (He's f_s is larger than model (1)'s when f_d > 0:
+    fitted to a He valve, model (1) takes about the jump J = f_s - f_d for its
+    band).  BIC = N ln SSE + ln N for the extra f_d.  Where He's wins, f_s, its
+    interval (the profile over f_s with f_d profiled out, widened as model (1)'s),
+    params, x_sim and pv_sim become He's: f_s is then He's static band, the band a
+    command must leave to move the valve, which is what f_s means in model (1).
+    """
+    f1 = res.params["f_s"]
+    if not (f1 > 0 and math.isfinite(res.score)):
+        return res
+    n = fitter.n
+    he = {}
+    for f in np.geomspace(0.6 * f1, 2.5 * f1, 17):
+        he[float(f)] = min((fitter.best(float(f), r * float(f)) for r in cfg.fd_ratios),
+                           key=lambda b: b[0])
+    f_he = min(he, key=lambda f: he[f][0])
+    sse_he, p_he = he[f_he]
+    f_d = p_he["f_d"]
+    res.f_s_he, res.f_d_he = 100 * f_he / span, 100 * f_d / span
+    res.bic_he = n * math.log(max(sse_he, 1e-300) / max(res.sse1, 1e-300)) + math.log(n)
+    if res.bic_he >= 0:
+        return res
+    fs = np.array(sorted(he))
+    sse = np.array([he[f][0] for f in fs])
+    ib = int(np.argmin(sse))
+    lo, hi = profile_interval(fs, sse, n, ib, cfg.level)
+    res.f_s_lo_profile, res.f_s_hi_profile = 100 * lo / span, 100 * hi / span
+    if cfg.hac:
+        lo_h, hi_h = hac_interval(he, fitter, cfg.level)
+        lo, hi = min(lo, lo_h), max(hi, hi_h)
+    res.valve_model = "he"
+    res.f_s, res.f_s_lo, res.f_s_hi = res.f_s_he, 100 * lo / span, 100 * hi / span
+    res.S, res.J = res.f_s_he + res.f_d_he, res.f_s_he - res.f_d_he
+    res.sse1, res.params = float(sse_he), p_he
+    res.pv_sim, res.x_sim = fitter.simulate(p_he)
     return res
 
 

@@ -5,6 +5,7 @@ Discrete time, sample period ``ts`` (s), sample k = 0..n-1, all signals in %::
     e(k)   = SP(k) - y_m(k)                         control error
     OP(k)  = OP(k-1) + K_c (e(k) - e(k-1)) + K_c ts / T_i e(k)     PI (velocity form)
     x(k)   = stick(OP(k), x(k-1))                   valve position: model (1) with f_s
+                                                    (He's (f_s, f_d) with f_d > 0)
     FOPDT:      y(k+1) = a y(k) + (1 - a) K (x(k - d) + w(k)),   a = exp(-ts / T)
     integrator: y(k+1) = y(k) + K ts (x(k - d) + w(k) - OP_0)     (K in %/s per %)
     y_m(k) = y(k) + v(k),  v ~ N(0, sigma_v^2)     measurement noise
@@ -33,7 +34,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mdfpyomo.stiction import law
+from mdfpyomo.stiction.two_parameter import stick_slip_he
 
 #: Process kinds.
 KINDS = ("fopdt", "integrating")
@@ -47,6 +48,7 @@ class SyntheticLoop:
     ----------
     kind : ``fopdt`` or ``integrating``.
     f_s : stiction band of model (1), % of OP span (0: a linear valve).
+    f_d : He's dynamic band, % (0: model (1); :mod:`mdfpyomo.stiction.two_parameter`).
     K : process gain, %/% (FOPDT) or %/s per % (integrating).
     T : time constant, s (FOPDT).
     delay : dead time, s (a multiple of ts).
@@ -66,6 +68,7 @@ class SyntheticLoop:
 
     kind: str = "fopdt"
     f_s: float = 0.0
+    f_d: float = 0.0
     K: float = 1.5
     T: float = 60.0
     delay: float = 20.0
@@ -87,6 +90,8 @@ class SyntheticLoop:
             raise ValueError(f"unknown process kind {self.kind!r}; use {', '.join(KINDS)}")
         if self.f_s < 0 or self.n < 10 or self.ts <= 0:
             raise ValueError("need f_s >= 0, n >= 10, ts > 0")
+        if not 0 <= self.f_d <= self.f_s:
+            raise ValueError("need 0 <= f_d <= f_s")
         if self.load < 0 or self.osc_amp < 0 or self.osc_period <= 0:
             raise ValueError("need load >= 0, osc_amp >= 0, osc_period > 0")
 
@@ -144,7 +149,8 @@ def simulate_loop(loop: SyntheticLoop) -> pd.DataFrame:
         e = sp[k] - ym
         u = float(np.clip(u + kc * (e - e_prev) + kc * ts / ti * e, 0.0, 100.0))
         e_prev = e
-        x = law.stick_slip(u, x, loop.f_s)  # model (1); f_s = 0: the valve follows OP
+        # model (1) (He's with f_d > 0); f_s = 0: the valve follows OP
+        x = stick_slip_he(u, x, loop.f_s, loop.f_d)
         op[k], pv[k], pos[k] = u, ym, x
         x_hist.append(x)
         xd = x_hist[-1 - d]
@@ -169,7 +175,8 @@ SCENARIOS = ("stationary", "load", "oscillation", "both")
 
 
 def random_loop(kind: str, f_s: float, sigma_v: float, seed: int,
-                drift: bool = False, scenario: str = "stationary") -> SyntheticLoop:
+                drift: bool = False, scenario: str = "stationary",
+                f_d: float = 0.0) -> SyntheticLoop:
     """A loop with seeded random process, tuning and set-point steps (the synthetic check).
 
     K in 0.5..3 %/% (FOPDT) or 0.002..0.02 %/s per % (integrating), T in 20..300 s,
@@ -182,6 +189,8 @@ def random_loop(kind: str, f_s: float, sigma_v: float, seed: int,
     - ``oscillation``: an external oscillation at the valve, amplitude 0.5..3 %,
       period 150..1500 s (15..150 samples at 10 s);
     - ``both``.
+
+    ``f_d`` > 0 makes the valve He's (f_s, f_d) instead of model (1).
     """
     if scenario not in SCENARIOS:
         raise ValueError(f"unknown scenario {scenario!r}; use {', '.join(SCENARIOS)}")
@@ -193,7 +202,7 @@ def random_loop(kind: str, f_s: float, sigma_v: float, seed: int,
     osc = scenario in ("oscillation", "both")
     osc_amp = float(extra.uniform(0.5, 3.0)) if osc else 0.0
     osc_period = float(np.exp(extra.uniform(np.log(150.0), np.log(1500.0)))) if osc else 400.0
-    return SyntheticLoop(kind=kind, f_s=f_s, K=float(K), T=float(rng.uniform(20, 300)),
+    return SyntheticLoop(kind=kind, f_s=f_s, f_d=f_d, K=float(K), T=float(rng.uniform(20, 300)),
                          delay=float(rng.choice((0.0, 10.0, 20.0, 40.0))), sigma_v=sigma_v,
                          sigma_w=float(rng.uniform(0.0, 0.2)), drift=drift, load=load,
                          osc_amp=osc_amp, osc_period=osc_period,

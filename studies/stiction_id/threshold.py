@@ -1,10 +1,11 @@
 """The detection threshold from stiction-free synthetic loops, per identified process.
 
 Stiction-free loops (f_s = 0) of both kinds at the three noise levels of the
-synthetic check, on seeds the check does not use (``--first`` on, default 3),
-written as plain CSV (so the process is chosen by fit, as for a user's CSV).
-Prints the score's percentiles per process the identification chose and writes
-``OUT/threshold.csv``.
+synthetic check and in its disturbance scenarios (``--scenarios``: stationary,
+a slow random-walk load, an external oscillation, both), on seeds the check
+does not use (``--first`` on, default 3), written as plain CSV (so the process
+is chosen by fit, as for a user's CSV).  Prints the score's percentiles per
+process the identification chose and writes ``OUT/threshold.csv``.
 
     .venv/bin/python studies/stiction_id/threshold.py --out results/stiction_threshold --seeds 10
 """
@@ -19,7 +20,8 @@ import pandas as pd
 
 from mdfpyomo.loopid.identify import IdentConfig, identify
 from mdfpyomo.loopid.reader import read_loop
-from mdfpyomo.loopid.synthetic import KINDS, random_loop, simulate_loop, write_loop_csv
+from mdfpyomo.loopid.synthetic import (KINDS, SCENARIOS, random_loop, simulate_loop,
+                                       write_loop_csv)
 
 NOISE = (0.05, 0.2, 0.5)
 
@@ -29,20 +31,24 @@ def main() -> None:
     ap.add_argument("--out", required=True)
     ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--first", type=int, default=3, help="first seed (the check uses 0..2)")
+    ap.add_argument("--scenarios", nargs="+", choices=SCENARIOS, default=SCENARIOS)
     args = ap.parse_args()
     out = Path(args.out)
     (out / "loops").mkdir(parents=True, exist_ok=True)
     cfg = IdentConfig(refine="none")   # the refinement runs only above the threshold
     rows = []
-    for kind in KINDS:
-        for sv in NOISE:
-            for seed in range(args.first, args.first + args.seeds):
-                path = out / "loops" / f"{kind}_fs0_n{sv:g}_s{seed}.csv"
-                write_loop_csv(simulate_loop(random_loop(kind, 0.0, sv, seed)), path)
-                r = identify(read_loop(path), cfg)
-                rows.append({"file": path.name, "kind": kind, "sigma_v": sv, "seed": seed,
-                             "process": r.process, "score": r.score})
-                print(rows[-1], flush=True)
+    for scenario in args.scenarios:
+        for kind in KINDS:
+            for sv in NOISE:
+                for seed in range(args.first, args.first + args.seeds):
+                    path = out / "loops" / f"{scenario}_{kind}_fs0_n{sv:g}_s{seed}.csv"
+                    loop = random_loop(kind, 0.0, sv, seed, scenario=scenario)
+                    write_loop_csv(simulate_loop(loop), path)
+                    r = identify(read_loop(path), cfg)
+                    rows.append({"file": path.name, "scenario": scenario, "kind": kind,
+                                 "sigma_v": sv, "seed": seed, "process": r.process,
+                                 "score": r.score})
+                    print(rows[-1], flush=True)
     df = pd.DataFrame(rows)
     df.to_csv(out / "threshold.csv", index=False)
     for key, g in df.groupby("process"):
