@@ -15,7 +15,13 @@ The public Python API (docs/api.md), importable from the package itself::
 - closed loops and studies: :func:`run_loop`, :class:`LoopConfig`,
   :data:`METHODS`, :class:`Method`, :func:`run_table`,
   :func:`load_compensation`;
-- fitting: :func:`fit_log`, :class:`FitConfig`, :func:`read_log`.
+- fitting: :func:`fit_log`, :class:`FitConfig`, :func:`read_log`;
+- any process (docs/own-process.md): :class:`ProcessModel`, :class:`ManipulatedInput`,
+  :class:`ControlledOutput`, :class:`MeasuredOutput`, :class:`Disturbance`,
+  :class:`Parameter`, :class:`ProcessNMPC`, :class:`ProcessNMPCConfig`,
+  :class:`ProcessMHE`, :class:`ProcessMHEConfig`, :class:`SimulatedPlant`,
+  :func:`run_model_loop`, :class:`ModelLoopConfig`, :class:`LoopModel`,
+  :func:`read_loop_model`, :func:`run_identified_loop`.
 
 The names are loaded on first use (PEP 562), so ``import mdfpyomo`` and the
 command line stay fast.
@@ -58,6 +64,22 @@ _API = {
     "fit_log": "mdfpyomo.estimation.fit",
     "FitConfig": "mdfpyomo.estimation.fit",
     "read_log": "mdfpyomo.logs",
+    "ProcessModel": "mdfpyomo.process.interface",
+    "ManipulatedInput": "mdfpyomo.process.interface",
+    "ControlledOutput": "mdfpyomo.process.interface",
+    "MeasuredOutput": "mdfpyomo.process.interface",
+    "Disturbance": "mdfpyomo.process.interface",
+    "Parameter": "mdfpyomo.process.interface",
+    "ProcessNMPC": "mdfpyomo.control.process_nmpc",
+    "ProcessNMPCConfig": "mdfpyomo.control.process_nmpc",
+    "ProcessMHE": "mdfpyomo.estimation.process_mhe",
+    "ProcessMHEConfig": "mdfpyomo.estimation.process_mhe",
+    "SimulatedPlant": "mdfpyomo.process.plant",
+    "run_model_loop": "mdfpyomo.loop.process_loop",
+    "ModelLoopConfig": "mdfpyomo.loop.process_loop",
+    "LoopModel": "mdfpyomo.process.loop_model",
+    "read_loop_model": "mdfpyomo.process.loop_model",
+    "run_identified_loop": "mdfpyomo.loop.identified_loop",
 }
 
 __all__ = ["__version__", *_API]
