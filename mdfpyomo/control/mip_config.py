@@ -22,12 +22,19 @@ from mdfpyomo.control.mip_candidates import CANDIDATES
 from mdfpyomo.control.nmpc import NMPCResult
 from mdfpyomo.stiction.mip import TRANSFORMATIONS
 
-#: Solvers by name (gurobi: the linearised MIQP only).
-MIP_SOLVERS = ("scip", "mindtpy", "pattern", "gurobi")
+#: Solvers by name (gurobi, highs: the linearised MIQP only).
+MIP_SOLVERS = ("scip", "mindtpy", "pattern", "gurobi", "highs")
 #: Formulations: the MINLP (the collocated dryer) or the linearised, condensed MIQP.
 FORMULATIONS = ("minlp", "miqp")
 #: The solvers of each formulation.
-FORMULATION_SOLVERS = {"minlp": ("scip", "mindtpy", "pattern"), "miqp": ("gurobi", "scip")}
+FORMULATION_SOLVERS = {"minlp": ("scip", "mindtpy", "pattern"),
+                       "miqp": ("gurobi", "scip", "highs")}
+#: The MIQP's solvers that solve it as matrices (mdfpyomo.control.miqp_matrix):
+#: HiGHS's tangent MILP, SCIP's epigraph; both move-blocked by default.
+MATRIX_SOLVERS = ("highs", "scip")
+#: Moves with model (1)'s binaries when ``binary_moves`` is None (None: all):
+#: one move, measured on recorded problems (docs/mip.md).
+DEFAULT_BINARY_MOVES = {"highs": 1, "scip": 1, "gurobi": None}
 #: Fallbacks recorded per step.
 FALLBACKS = ("none", "shifted-plan", "hold")
 
@@ -39,7 +46,7 @@ class MIPConfig:
     Attributes
     ----------
     solver : ``scip``, ``mindtpy`` or ``pattern`` (the candidates alone)
-        for the MINLP; ``gurobi`` or ``scip`` for the MIQP.
+        for the MINLP; ``gurobi``, ``scip`` or ``highs`` for the MIQP.
     formulation : ``minlp`` (problem (17) with the collocated dryer) or
         ``miqp`` (the dryer linearised about the previous plan and condensed
         to the flap positions, :mod:`mdfpyomo.control.miqp_nmpc`).
@@ -53,6 +60,10 @@ class MIPConfig:
         ``epigraph`` or ``auto`` (objective for Gurobi, epigraph for SCIP:
         the same problem, each solver's faster form, docs/mip.md).
     rel_gap : (miqp) relative optimality gap at which the solver stops.
+    binary_moves : (miqp, highs and scip) model (1) as disjunctions on the
+        first N moves of the solver's search, the later moves the direct link
+        (None: the solver's default, :data:`DEFAULT_BINARY_MOVES`; 11 = H_c + 1:
+        every move).
     pattern_nlp : (minlp) solve the candidates (the incumbent) before the solver.
     keep_model : (miqp) build the MIQP's Pyomo model once and update its
         numbers every step (False: build and transform it every step).
@@ -66,10 +77,11 @@ class MIPConfig:
     formulation: str = "minlp"
     time_limit: float = 4.0
     min_solver_s: float = 0.5
-    reserve_s: float = 0.4
+    reserve_s: float = 1.2
     record: str | None = None
     miqp_form: str = "auto"
     rel_gap: float = 1e-3
+    binary_moves: int | None = None
     pattern_nlp: bool = True
     keep_model: bool = True
     transformation: str = "bigm"
@@ -83,6 +95,8 @@ class MIPConfig:
             raise ValueError(f"unknown MIP formulation {self.formulation!r}; use "
                              f"{', '.join(FORMULATIONS)}")
         check_miqp(self.miqp_form, self.rel_gap)
+        if self.formulation == "miqp":
+            check_binary_moves(self.solver, self.binary_moves)
         if self.solver not in FORMULATION_SOLVERS[self.formulation]:
             raise ValueError(f"solver {self.solver} does not take the {self.formulation} "
                              f"formulation; use {', '.join(FORMULATION_SOLVERS[self.formulation])}")
@@ -155,7 +169,7 @@ class MIQPConfig:
 
     Attributes
     ----------
-    solver : ``gurobi`` or ``scip``.
+    solver : ``gurobi``, ``scip`` or ``highs``.
     time_limit : limit of one step, s (the paper's 4 s budget).
     min_solver_s : the least time the solver gets, s.
     reserve_s : time kept back from the solver for loading its answer and
@@ -166,6 +180,9 @@ class MIQPConfig:
         or ``auto`` (objective for Gurobi, epigraph for SCIP: the same
         problem, each solver's faster form, docs/mip.md).
     rel_gap : relative optimality gap at which the solver stops.
+    binary_moves : (highs, scip) model (1) on the first N moves of the
+        solver's search, the later moves the direct link (None: the solver's
+        default, :data:`DEFAULT_BINARY_MOVES`).
     pattern_nlp : solve the candidates (fixed-binary QPs) before the solver.
     keep_model : build the Pyomo model once and update its numbers every
         step (False: build and transform it every step).
@@ -177,10 +194,11 @@ class MIQPConfig:
     solver: str = "gurobi"
     time_limit: float = 4.0
     min_solver_s: float = 0.5
-    reserve_s: float = 0.4
+    reserve_s: float = 1.2
     record: str | None = None
     miqp_form: str = "auto"
     rel_gap: float = 1e-3
+    binary_moves: int | None = None
     pattern_nlp: bool = True
     keep_model: bool = True
     transformation: str = "bigm"
@@ -192,6 +210,17 @@ class MIQPConfig:
                              f"{', '.join(FORMULATION_SOLVERS['miqp'])}")
         check_miqp(self.miqp_form, self.rel_gap)
         check_common(self.time_limit, self.transformation)
+        check_binary_moves(self.solver, self.binary_moves)
+
+
+def check_binary_moves(solver: str, binary_moves: int | None) -> None:
+    """A ValueError for ``binary_moves`` < 0 or given to a solver without move blocking."""
+    if binary_moves is None:
+        return
+    if binary_moves < 0:
+        raise ValueError(f"binary_moves must be >= 0, got {binary_moves}")
+    if solver not in MATRIX_SOLVERS:
+        raise ValueError(f"binary_moves applies to {', '.join(MATRIX_SOLVERS)}, not {solver}")
 
 
 def solve_mip(opt, model, time_limit: float, options: dict, start: bool, **extra):
@@ -236,6 +265,9 @@ class MIPResult(NMPCResult):
     candidate_objectives: dict = field(default_factory=dict)  # name -> objective
     linearise_s: float = math.nan  # wall time of the MIQP's linearisation, s
     predicted: dict = field(default_factory=dict)  # u_a(0) of the applied plan, %
+    bound: float = math.nan  # a lower bound of the MIQP (NaN: none, e.g. a move-blocked search)
+    solver_objective: float = math.nan  # the solver's own point's objective (in the MIQP)
+    proven: bool = False     # the bound proves the applied plan within the gap of the optimum
 
     @property
     def columns(self) -> dict:
@@ -247,7 +279,9 @@ class MIPResult(NMPCResult):
                 **{f"mip_{n}_objective": self.candidate_objectives.get(n, math.nan)
                    for n in CANDIDATES},
                 **{f"mip_pred_{i}": self.predicted.get(i, math.nan) for i in FLAPS},
-                "mip_time_limit_hit": self.status == "maxTimeLimit"}
+                "mip_time_limit_hit": self.status == "maxTimeLimit",
+                "mip_bound": self.bound, "mip_solver_objective": self.solver_objective,
+                "mip_proven": bool(self.proven)}
 
 
 def relative_gap(incumbent: float, bound: float) -> float:
@@ -271,6 +305,9 @@ def mip_summary(ts, mip: MIPConfig) -> dict:
         "candidates": {n: int((ts["mip_candidate"] == n).sum()) for n in CANDIDATES}
         if "mip_candidate" in ts else {},
         **smooth_check(ts),
+        "sources": {str(k): int(v) for k, v in ts["mip_source"].value_counts().items()}
+        if "mip_source" in ts else {},
+        "proven": int(ts["mip_proven"].astype(bool).sum()) if "mip_proven" in ts else 0,
         "gap_mean": float(finite.mean()) if finite.size else None,
         "gap_max": float(finite.max()) if finite.size else None,
         "steps_with_gap": int(finite.size),

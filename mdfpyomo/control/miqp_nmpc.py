@@ -45,6 +45,7 @@ next execution's Newton iterations.
 
 from __future__ import annotations
 
+import json
 import logging
 import math
 import time
@@ -56,8 +57,10 @@ from pyomo.environ import units as u
 from scipy.sparse.linalg import splu
 
 from mdfpyomo.control.links import Direct, FlapLink
-from mdfpyomo.control.mip_candidates import Outcome, choose
-from mdfpyomo.control.mip_config import MIPConfig, MIPResult, MIQPConfig, relative_gap
+from mdfpyomo.control.mip_candidates import Outcome, Pattern, choose, play
+from mdfpyomo.control.mip_config import (DEFAULT_BINARY_MOVES, MATRIX_SOLVERS, MIPConfig,
+                                         MIPResult, MIQPConfig, relative_gap)
+from mdfpyomo.control.miqp_matrix import compile_miqp, search_highs, search_scip, solve_qp
 from mdfpyomo.control.miqp_problem import (COST_FORMS, MIQP_SOLVERS, CondensedMIQP,  # noqa: F401
                                            build_miqp, first_move, set_start, solve_miqp,
                                            update_miqp, z_index)
@@ -109,11 +112,17 @@ class MIQPNMPC(NMPC):
         self._setup_linearisation()
         self._plan = None        # {"u_a": (H_c+1, 2), "u_s": (2,), "u": (H_c, 2)} applied
         self._q = None           # the MIQP's Pyomo model, built once (build_miqp)
+        self._comp = None        # its matrices this step (HiGHS, SCIP: miqp_matrix)
+        self._relaxed = math.nan
         self.candidate_s = 0.5   # time limit of one candidate's fixed-pattern QP, s
         self.last_problem = None  # the CondensedMIQP of the last execution
         self._step = 0
         if mip.record:
             Path(mip.record).mkdir(parents=True, exist_ok=True)
+        if mip.keep_model:
+            # built and transformed here, not in the first step, whose wall time
+            # counts against the deadline (1 s of a 3.7 s first step, measured)
+            self._q = build_miqp(self._blank_problem(), self.stick, form=self.form)
 
     def _build(self):
         m = super()._build()
@@ -184,11 +193,14 @@ class MIQPNMPC(NMPC):
             return self._failed(u_prev, time.perf_counter() - t_start, str(exc), positions)
         p = self._condense(x, S, z0, positions, u_prev, X_fR)
         self.last_problem = p
+        step = self._step
         if self.mip.record:
-            p.to_json(Path(self.mip.record) / f"step{self._step:04d}.json")
+            p.to_json(Path(self.mip.record) / f"step{step:04d}.json")
         self._step += 1
         linearise_s = time.perf_counter() - t_start
         q = self._miqp(p)
+        self._comp = compile_miqp(q) if self.matrix else None
+        self._relaxed = math.nan  # the continuous relaxation's optimum (matrix solvers)
         outcome = None
         if self.mip.pattern_nlp:
             smooth = self._smooth_plan(state, X_history, positions, u_prev, disturbances,
@@ -200,32 +212,47 @@ class MIQPNMPC(NMPC):
             _restore(outcome.solution)
         else:
             set_start(q, *self._start_plan(u_prev, positions), self.stick)
-        # the solver gets what is left of the step, less a reserve for loading
-        # its answer and for the MHE of the next sample
-        left = max(self.mip.min_solver_s,
-                   self.mip.time_limit - (time.perf_counter() - t_start) - self.mip.reserve_s)
         t_solver = time.perf_counter()
-        try:
-            status, incumbent, bound, found = solve_miqp(
-                q, self.mip.solver, left, self.mip.scip if self.mip.solver == "scip" else None,
-                start=True, rel_gap=self.mip.rel_gap)
-        except Exception as exc:  # a solver that fails is a failed step, not a crash
-            log.warning("%s failed on the MIQP: %s", self.mip.solver, exc)
-            status, incumbent, bound, found = f"error: {type(exc).__name__}", math.nan, -math.inf, False
+        if self.matrix:
+            status, incumbent, bound, found, source, solver_obj = self._search(
+                q, outcome if have else None, positions, t_start)
+        else:
+            # the solver gets what is left of the step, less a reserve for loading
+            # its answer and for the MHE of the next sample
+            left = max(self.mip.min_solver_s,
+                       self.mip.time_limit - (time.perf_counter() - t_start) - self.mip.reserve_s)
+            try:
+                status, incumbent, bound, found = solve_miqp(
+                    q, self.mip.solver, left, self.mip.scip if self.mip.solver == "scip" else None,
+                    start=True, rel_gap=self.mip.rel_gap)
+            except Exception as exc:  # a solver that fails is a failed step, not a crash
+                log.warning("%s failed on the MIQP: %s", self.mip.solver, exc)
+                status, incumbent, bound, found = (f"error: {type(exc).__name__}", math.nan,
+                                                   -math.inf, False)
+            solver_obj = incumbent if found else math.nan
+            source = "solver"
+            if have and (not found or outcome.objective < incumbent - 1e-9):
+                _restore(outcome.solution)
+                incumbent, found, source = outcome.objective, True, "candidate"
         solver_s = time.perf_counter() - t_solver
-        source = "solver"
-        if have and (not found or outcome.objective < incumbent - 1e-9):
-            _restore(outcome.solution)
-            incumbent, found, source = outcome.objective, True, "candidate"
         wall = time.perf_counter() - t_start
         gap = relative_gap(incumbent, bound) if found else math.nan
+        proven = bool(found and math.isfinite(bound)
+                      and incumbent - bound <= self.mip.rel_gap * abs(incumbent) + 1e-9)
         stats = SolveStats(success=found, status=0 if found else -1, message=status,
                            iterations=newton, wall_s=wall, ipopt_s=solver_s,
                            objective=incumbent if found else math.nan)
         extra = {"status": status, "gap": gap, "solver_s": solver_s, "linearise_s": linearise_s,
                  "pattern_s": pattern_s, "candidate": outcome.best if outcome else "",
                  "objective": incumbent if found else math.nan,
-                 "candidate_objectives": outcome.objectives if outcome else {}}
+                 "candidate_objectives": outcome.objectives if outcome else {},
+                 "bound": bound if math.isfinite(bound) else math.nan,
+                 "solver_objective": solver_obj, "proven": proven}
+        if self.mip.record:
+            ua0 = ({i: float(q.stick.u_a[i, 0].value) for i in FLAPS} if found else {})
+            _record_outcome(Path(self.mip.record) / f"step{step:04d}.outcome.json", extra,
+                            source if found else "fallback", self.mip.solver, self.binary_moves,
+                            ua0)
         if not found:
             self._x = x
             return self._fallback_result(u_prev, stats, extra)
@@ -280,6 +307,9 @@ class MIQPNMPC(NMPC):
             plans["relaxation"] = relaxed
 
         def solve(pattern):
+            if self.matrix:
+                obj, x = solve_qp(self._comp, _indicators(pattern), self.candidate_s)
+                return (obj, list(zip(self._comp.cols, x))) if x is not None else (math.nan, None)
             for j, i in enumerate(FLAPS):
                 for k in range(H_c + 1):
                     cmd = min(max(float(pattern.commands[k, j]), cfg.u_min), cfg.u_max)
@@ -304,6 +334,14 @@ class MIQPNMPC(NMPC):
         """The commands (H_c + 1, 2), u_s last, of the MIQP with its binaries ``ys``
         relaxed to [0, 1] (a convex QP), %; None if the solve fails."""
         H_c = self.cfg.H_c
+        if self.matrix:
+            # the relaxation's optimum: a lower bound of the MIQP
+            self._relaxed, x = solve_qp(self._comp, None, self.candidate_s)
+            if x is None:
+                return None
+            self._comp.load(x)
+            return np.array([[(q.u[i, k] if k < H_c else q.u_s[i]).value for i in FLAPS]
+                             for k in range(H_c + 1)], dtype=float)
         for y in ys:
             y.domain = pyo.UnitInterval
         try:
@@ -329,10 +367,80 @@ class MIQPNMPC(NMPC):
 
     @property
     def form(self) -> str:
-        """The cost form of the MIQP (``MIQPConfig.miqp_form``, ``auto`` resolved)."""
+        """The cost form of the MIQP's Pyomo model (``MIQPConfig.miqp_form``, ``auto``
+        resolved; HiGHS and SCIP: the ``tangent`` model they take as matrices)."""
+        if self.matrix:
+            return "tangent"
         if self.mip.miqp_form != "auto":
             return self.mip.miqp_form
         return "objective" if self.mip.solver == "gurobi" else "epigraph"
+
+    @property
+    def matrix(self) -> bool:
+        """Whether the solver takes the MIQP as matrices (:mod:`~mdfpyomo.control.miqp_matrix`)."""
+        return self.mip.solver in MATRIX_SOLVERS
+
+    @property
+    def binary_moves(self) -> int:
+        """Moves with model (1)'s binaries in the solver's search (H_c + 1: all)."""
+        n = self.mip.binary_moves
+        if n is None:
+            n = DEFAULT_BINARY_MOVES.get(self.mip.solver)
+        return self.cfg.H_c + 1 if n is None else min(int(n), self.cfg.H_c + 1)
+
+    def _search(self, q, outcome: Outcome | None, positions: dict, t_start: float):
+        """HiGHS's tangent MILP or SCIP's epigraph on the (move-blocked) matrices.
+
+        The best candidate (or the shifted plan, already in ``q``) is the start.
+        A move-blocked search's point is another problem's: its commands are
+        played through model (1) and re-solved as the MIQP with that pattern
+        (a QP), which the full search's point gets too (it can only improve).
+        The solver's point is applied if its objective is at most the best
+        candidate's.
+
+        Returns
+        -------
+        (status, objective, bound, found, source, solver_objective); ``bound``
+        a lower bound of the MIQP (-inf for a move-blocked search).
+        """
+        comp, H_c, n_bin = self._comp, self.cfg.H_c, self.binary_moves
+        start = comp.blocked_start(comp.values(), n_bin)
+        left = self.mip.time_limit - (time.perf_counter() - t_start) - self.mip.reserve_s
+        best = outcome.objective if outcome is not None else math.nan
+        status, out = "skipped", None
+        if left >= 0.1:
+            search = comp.blocked(n_bin) if n_bin < H_c + 1 else comp
+            try:
+                if self.mip.solver == "highs":
+                    eps = 0.1 * self.mip.rel_gap * max(abs(best) if math.isfinite(best) else 1.0,
+                                                       1e-6)
+                    out = search_highs(search, start, left, self.mip.rel_gap, eps)
+                else:
+                    out = search_scip(search, start, left, self.mip.rel_gap, self.mip.scip)
+                status = _STATUS.get(out["status"], out["status"])
+            except Exception as exc:  # a solver that fails is a failed step, not a crash
+                log.warning("%s failed on the MIQP: %s", self.mip.solver, exc)
+                status, out = f"error: {type(exc).__name__}", None
+        solver_obj, x = math.nan, None
+        if out is not None and out["x"] is not None:
+            comp.load(out["x"])
+            plan = np.array([[(q.u[i, k] if k < H_c else q.u_s[i]).value for i in FLAPS]
+                             for k in range(H_c + 1)], dtype=float)
+            pattern = play(plan, [positions[i] for i in FLAPS], self.stick)
+            solver_obj, x = solve_qp(comp, _indicators(pattern), self.candidate_s)
+            if x is None and n_bin >= H_c + 1:
+                solver_obj, x = out["objective"], out["x"]
+        bound = out["bound"] if out is not None and n_bin >= H_c + 1 else -math.inf
+        if math.isfinite(self._relaxed):  # the continuous relaxation bounds the MIQP too
+            bound = max(bound, self._relaxed)
+        if x is not None and (outcome is None
+                              or solver_obj <= best + 1e-9 + 1e-9 * abs(best)):
+            comp.load(x)
+            return status, solver_obj, bound, True, "solver", solver_obj
+        if outcome is not None:
+            _restore(outcome.solution)
+            return status, best, bound, True, "candidate", solver_obj
+        return status, math.nan, bound, False, "fallback", solver_obj
 
     def _start_plan(self, u_prev: dict, positions: dict):
         """The solvers' start: the previous commands one sample on (at rest: hold)."""
@@ -413,13 +521,27 @@ class MIQPNMPC(NMPC):
         b = A.T @ (w * r0)
         g = 2.0 * b - 2.0 * Q @ z0
         const = float(z0 @ Q @ z0 - 2.0 * b @ z0 + r0 @ (w * r0))
-        keys = ("w_u", "w_sp", "w_soft", "T_in_min", "T_in_max", "u_min", "u_max", "du_max")
         return CondensedMIQP(
             H_c=cfg.H_c, z0=z0, Q=0.5 * (Q + Q.T), g=g, const=const, T_in0=T0[1:],
             S_T=S_Tall[1:], X_fs0=X_fs0, S_Xfs=S_Xfs, T_ins0=T_ins0, S_Ts=S_Ts,
             pos0={i: float(positions[i]) for i in FLAPS},
             u_prev={i: float(u_prev[i]) for i in FLAPS}, X_fR=float(X_fR),
-            cfg={k: float(getattr(cfg, k)) for k in keys}, f_s=float(self.f_s))
+            cfg=self._weights(), f_s=float(self.f_s))
+
+    def _weights(self) -> dict:
+        """The NMPC's weights and limits that the MIQP takes (``CondensedMIQP.cfg``)."""
+        keys = ("w_u", "w_sp", "w_soft", "T_in_min", "T_in_max", "u_min", "u_max", "du_max")
+        return {k: float(getattr(self.cfg, k)) for k in keys}
+
+    def _blank_problem(self) -> CondensedMIQP:
+        """A CondensedMIQP of this controller's structure with zero numbers (for the build)."""
+        H_c, n = self.cfg.H_c, 2 * self.cfg.H_c + 4
+        npts = len(self._sample_pts) - 1
+        zero = {i: 50.0 for i in FLAPS}
+        return CondensedMIQP(H_c=H_c, z0=np.full(n, 50.0), Q=np.zeros((n, n)), g=np.zeros(n),
+                             const=0.0, T_in0=np.zeros(npts), S_T=np.zeros((npts, n)), X_fs0=0.0,
+                             S_Xfs=np.zeros(n), T_ins0=0.0, S_Ts=np.zeros(n), pos0=zero,
+                             u_prev=dict(zero), X_fR=0.0, cfg=self._weights(), f_s=float(self.f_s))
 
     def _fallback_result(self, u_prev: dict, stats: SolveStats, extra: dict) -> MIPResult:
         move, fallback = self._fallback_move(u_prev)
@@ -451,6 +573,33 @@ def _within(component, block) -> bool:
             return True
         b = b.parent_block()
     return False
+
+
+#: Statuses of HiGHS and SCIP as the time series records them (Pyomo's names).
+_STATUS = {"Optimal": "convergenceCriteriaSatisfied", "optimal": "convergenceCriteriaSatisfied",
+           "gaplimit": "convergenceCriteriaSatisfied", "Time limit reached": "maxTimeLimit",
+           "timelimit": "maxTimeLimit"}
+
+
+def _indicators(pattern: Pattern) -> dict:
+    """{(flap, k): (y_stuck, y_up, y_down)} of a played plan."""
+    ind = pattern.indicators()
+    return {(i, k): tuple(ind[k, j]) for j, i in enumerate(FLAPS) for k in range(len(ind))}
+
+
+def _record_outcome(path: Path, extra: dict, source: str, solver: str, binary_moves: int,
+                    u_a0: dict) -> None:
+    """What one step did with its recorded problem, as JSON beside it (``stepNNNN.json``);
+    ``u_a0`` the applied plan's first positions, %."""
+    def num(v):
+        return None if v is None or not math.isfinite(float(v)) else float(v)
+    doc = {"solver": solver, "binary_moves": int(binary_moves), "source": source,
+           "status": extra["status"], "objective": num(extra["objective"]),
+           "solver_objective": num(extra.get("solver_objective")), "bound": num(extra["bound"]),
+           "proven": bool(extra.get("proven")), "candidate": extra["candidate"],
+           "candidates": {k: num(v) for k, v in extra["candidate_objectives"].items()},
+           "solver_s": num(extra["solver_s"]), "u_a0": u_a0}
+    path.write_text(json.dumps(doc) + "\n")
 
 
 def _snapshot(q) -> list:

@@ -36,7 +36,7 @@ from mdfpyomo.stiction.mip import DISJUNCTS, StickSlipConfig, build_stick_slip, 
 
 #: Pyomo (pyomo.contrib.solver) solver of each MIQP solver name (scip: with the
 #: ranged-constraint fix of :mod:`mdfpyomo.control.scip`).
-MIQP_SOLVERS = {"gurobi": "gurobi_direct_minlp", "scip": "scip_direct"}
+MIQP_SOLVERS = {"gurobi": "gurobi_direct_minlp", "scip": "scip_direct", "highs": "highs"}
 
 
 @dataclass(frozen=True)
@@ -107,8 +107,9 @@ def z_index(j: int, k: int) -> int:
     return 2 * k + j
 
 
-#: Ways of writing the MIQP's convex cost (:func:`build_miqp`).
-COST_FORMS = ("epigraph", "objective")
+#: Ways of writing the MIQP's convex cost (:func:`build_miqp`; tangent: compiled
+#: to matrices by :mod:`mdfpyomo.control.miqp_matrix`).
+COST_FORMS = ("epigraph", "objective", "tangent")
 
 
 def build_miqp(p: CondensedMIQP, stick: StickSlipConfig | None = None,
@@ -121,7 +122,10 @@ def build_miqp(p: CondensedMIQP, stick: StickSlipConfig | None = None,
     ``form``: ``epigraph`` bounds each square of the cost by its own variable
     (sq_j >= lam_j mode_j^2, a MIQCP with a linear objective), ``objective``
     puts the squares into the objective (a MIQP).  The same problem; which
-    one a solver finishes sooner differs (docs/mip.md).
+    one a solver finishes sooner differs (docs/mip.md).  ``tangent`` replaces
+    each square's epigraph constraint by rows added to its compiled matrices
+    (:mod:`mdfpyomo.control.miqp_matrix`: tangent planes for HiGHS, quadratic
+    rows for SCIP); alone it is no complete problem.
 
     Every number of ``p`` that changes between executions is a mutable Param,
     so the model is built and transformed once and :func:`update_miqp` loads
@@ -166,9 +170,10 @@ def build_miqp(p: CondensedMIQP, stick: StickSlipConfig | None = None,
                      doc="measured positions u_a(-1), %")
     q.pos0.fix()
     q.stick = pyo.Block()
-    build_stick_slip(q.stick, FLAPS, H_c + 1,
-                     command=lambda i, k: q.u[i, k] if k < H_c else q.u_s[i],
-                     start=lambda i: q.pos0[i], cfg=stick)
+    def command(i, k):
+        return q.u[i, k] if k < H_c else q.u_s[i]
+    build_stick_slip(q.stick, FLAPS, H_c + 1, command=command, start=lambda i: q.pos0[i],
+                     cfg=stick)
     transform(q, q.stick, stick)
     # the tail is the steady state (docs/mip.md, "The tail"): a stuck last
     # move puts u_s at the held position
@@ -199,8 +204,9 @@ def build_miqp(p: CondensedMIQP, stick: StickSlipConfig | None = None,
         q.flaps, rule=lambda q, i: (-c["du_max"], q.u_s[i] - q.u[i, H_c - 1], c["du_max"]))
     # z'Qz + g'z + c as a sum of squares, Q = V diag(lam) V' (update_miqp)
     q.mode = pyo.Var(q.modes, initialize=0.0, doc="v_j'z - y*_j, the cost's eigen-coordinates")
-    q.mode_eqn = pyo.Constraint(q.modes, rule=lambda q, j: q.mode[j] == sum(
+    q.mode_of_z = pyo.Expression(q.modes, rule=lambda q, j: sum(
         q.V[a, j] * z[a] for a in q.zs) - q.y_star[j])
+    q.mode_eqn = pyo.Constraint(q.modes, rule=lambda q, j: q.mode[j] == q.mode_of_z[j])
     flat = sum(q.h_flat[j] * q.mode[j] for j in q.modes)
     # each square bounded by its own epigraph variable: a separable convex
     # problem, whose outer approximation SCIP closes in a few cuts per term
@@ -212,6 +218,15 @@ def build_miqp(p: CondensedMIQP, stick: StickSlipConfig | None = None,
         q.sq_du = pyo.Var(q.flaps, q.moves, bounds=(0, None), initialize=0.0, doc="w_u du(k)^2")
         q.sq_du_eqn = pyo.Constraint(q.flaps, q.moves, rule=lambda q, i, k:
                                      q.sq_du[i, k] >= c["w_u"] * du(i, k) ** 2)
+        track = sum(q.sq[j] for j in q.modes)
+        moves = sum(q.sq_du[i, k] for i in FLAPS for k in q.moves)
+    elif form == "tangent":
+        # the squares' epigraph variables without their constraints: the rows
+        # (tangent planes for HiGHS, quadratic for SCIP) are added to the
+        # compiled matrices (mdfpyomo.control.miqp_matrix)
+        q.sq = pyo.Var(q.modes, bounds=(0, None), initialize=0.0, doc="bound of lam_j mode_j^2")
+        q.sq_du = pyo.Var(q.flaps, q.moves, bounds=(0, None), initialize=0.0,
+                          doc="bound of w_u du(k)^2")
         track = sum(q.sq[j] for j in q.modes)
         moves = sum(q.sq_du[i, k] for i in FLAPS for k in q.moves)
     else:
@@ -235,7 +250,7 @@ def update_miqp(q, p: CondensedMIQP) -> None:
     stalled at 106 against Gurobi's 0.0019).  A mode without curvature
     (lam <= 1e-9 lam_max) keeps its linear term h_j (v_j'z).
     """
-    structure = (p.H_c, len(p.T_in0), tuple(sorted(p.cfg.items())), q.structure[3])
+    structure = (p.H_c, len(p.T_in0), tuple(sorted(p.cfg.items()))) + q.structure[3:]
     if structure != q.structure:
         raise ValueError("the problem's horizon, samples or settings differ from the model's")
     H_c = p.H_c
@@ -273,12 +288,19 @@ def update_miqp(q, p: CondensedMIQP) -> None:
 
 
 def solve_miqp(q, solver: str, time_limit: float, options: dict | None = None,
-               start: bool = False, rel_gap: float | None = None):
-    """Solve the MIQP ``q`` with ``gurobi`` or ``scip``; loads the incumbent if any.
+               start: bool = False, rel_gap: float | None = None, opt=None):
+    """Solve the MIQP ``q`` with ``gurobi``, ``scip`` or ``highs``; loads the incumbent if any.
 
     ``start``: the model's current values are a start (:func:`set_start`):
-    SCIP gets every variable with a value, Gurobi the binaries.
+    SCIP gets every variable with a value, Gurobi and HiGHS the binaries.
     ``rel_gap``: stop at this relative gap (the solver's default if None).
+    ``opt``: a solver object to use (HiGHS's is persistent: one per model keeps
+    HiGHS's model between solves); None makes a new one.
+
+    HiGHS takes no MIQP: with ``highs``, ``q`` must be a QP, its binaries all
+    fixed or relaxed (fixed ones are handed to it as continuous variables held
+    by equal bounds); the MIQP NMPC solves HiGHS's MILP through
+    :mod:`mdfpyomo.control.miqp_matrix`.
 
     Returns
     -------
@@ -293,15 +315,30 @@ def solve_miqp(q, solver: str, time_limit: float, options: dict | None = None,
     opts = dict(options or {})
     if solver == "scip":
         opts.setdefault("display/verblevel", 0)  # docs/design.md section 3: the pipe can deadlock
+    elif solver == "highs":
+        opts.setdefault("output_flag", False)
+        opts.setdefault("threads", 1)
     else:
         opts.setdefault("OutputFlag", 0)
         opts.setdefault("Threads", 1)
         # outer approximation of the epigraph constraints: 1.35 s against
         # 1.73 s (automatic) and > 30 s (QCP relaxations) on a recorded problem
         opts.setdefault("MIQCPMethod", 1)
-    opt = Scip() if solver == "scip" else SolverFactory(MIQP_SOLVERS[solver])
-    return solve_mip(opt, q, max(time_limit, 1e-3), opts, start,
-                     **({} if rel_gap is None else {"rel_gap": rel_gap}))
+    if opt is None:
+        opt = Scip() if solver == "scip" else SolverFactory(MIQP_SOLVERS[solver])
+    held = []
+    if solver == "highs":
+        # a QP: HiGHS rejects integer columns beside a Hessian, even fixed ones
+        held = [y for y in q.component_data_objects(pyo.Var, descend_into=True)
+                if y.is_binary() and y.fixed]
+        for y in held:
+            y.domain = pyo.UnitInterval
+    try:
+        return solve_mip(opt, q, max(time_limit, 1e-3), opts, start,
+                         **({} if rel_gap is None else {"rel_gap": rel_gap}))
+    finally:
+        for y in held:
+            y.domain = pyo.Binary
 
 
 def set_start(q, commands: np.ndarray, u_s: np.ndarray, stick: StickSlipConfig) -> None:

@@ -86,6 +86,7 @@ MIP_ROWS = {"duration_s": "simulated [s]", "ISE_common": "ISE over the first N s
             "cpu_nmpc_max_s": "CPU NMPC max [s]", "time_limit_hits": "time-limit hits",
             "fallbacks": "fallbacks", "gap_max": "largest gap",
             "solver_source": "steps on the solver's incumbent",
+            "proven": "steps proven within the gap",
             "steps_worse_than_smooth": "steps above the smooth plan's objective"}
 
 #: The mip study's runs: label -> how it differs from the method of that name.
@@ -102,6 +103,7 @@ MIP_VARIANTS = {
                     "mip": {"solver": "mindtpy", "formulation": "minlp"}},
     "miqp-gurobi": {"loop_method": "mip", "mip": {"solver": "gurobi", "formulation": "miqp"}},
     "miqp-scip": {"loop_method": "mip", "mip": {"solver": "scip", "formulation": "miqp"}},
+    "miqp-highs": {"loop_method": "mip", "mip": {"solver": "highs", "formulation": "miqp"}},
 }
 
 
@@ -380,7 +382,7 @@ def row_value(result, key: str, common: float | None = None) -> float:
     if key == "ISE_common":
         part = ts[ts["time_s"] < common - 1e-9]
         return ise((part["X_f_true"] - part["X_fR"]).to_numpy())
-    if key in ("time_limit_hits", "gap_max", "steps_worse_than_smooth"):
+    if key in ("time_limit_hits", "gap_max", "steps_worse_than_smooth", "proven"):
         return np.nan if mip is None or mip.get(key) is None else float(mip[key])
     if key == "fallbacks":
         return np.nan if mip is None else float(sum(v for f, v in mip["fallbacks"].items()

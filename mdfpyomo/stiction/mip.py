@@ -172,11 +172,14 @@ def big_m_values(b, cfg: StickSlipConfig, f_s_max: float | None = None) -> dict:
 def transform(model, b, cfg: StickSlipConfig) -> None:
     """Turn the disjunctions of ``b`` (inside ``model``) into binaries and constraints.
 
-    Every other Disjunction of ``model`` is left alone.
+    Every other Disjunction of ``model`` is left alone; a deactivated
+    Disjunction of ``b`` (with its Disjuncts) is skipped, its binaries fixed at 0.
     """
     if cfg.transformation == "bigm":
-        pyo.TransformationFactory("gdp.bigm").apply_to(model, targets=[b],
-                                                       bigM=big_m_values(b, cfg))
+        # the M of disjuncts left out (deactivated: a move-blocked MIQP's
+        # later moves) would be reported unused
+        big_m = {con: m for con, m in big_m_values(b, cfg).items() if con.parent_block().active}
+        pyo.TransformationFactory("gdp.bigm").apply_to(model, targets=[b], bigM=big_m)
     else:
         pyo.TransformationFactory("gdp.hull").apply_to(model, targets=[b])
 
