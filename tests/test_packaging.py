@@ -11,7 +11,7 @@ rule of those pips.
 from __future__ import annotations
 
 import tomllib
-from importlib.metadata import version
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from packaging.requirements import Requirement
@@ -30,7 +30,15 @@ def test_installed_dependencies_satisfy_their_specifiers_without_prereleases():
     unmet = []
     for text in project["dependencies"]:
         req = Requirement(text)
-        have = version(req.name)
+        try:
+            have = version(req.name)
+        except PackageNotFoundError:
+            # scripts/setup.sh replaces cyipopt-wheels by the cyipopt sdist
+            # built against casadi's Ipopt (both install the cyipopt module)
+            if req.name != "cyipopt-wheels":
+                raise
+            version("cyipopt")
+            continue
         if not _old_pip_accepts(req, have):
             unmet.append(f"{text} (installed {have})")
     assert unmet == []
