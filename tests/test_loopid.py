@@ -208,13 +208,16 @@ def test_disjunctive_fit_is_model_1_with_f_s_free(tmp_path):
 
     from mdfpyomo.control.mip_config import solve_mip
     from mdfpyomo.loopid import gdp_fit
-    from mdfpyomo.loopid.identify import _Fitter
+    from mdfpyomo.loopid.identify import _Fitter, disturbance_of
 
     path = tmp_path / "f.csv"
     write_loop_csv(simulate_loop(random_loop("fopdt", 1.0, 0.2, 0)), path)
     log = read_loop(path)
-    res = identify(log, IdentConfig(process="fopdt"))
-    fitter = _Fitter(log.op.astype(float), log.pv.astype(float), log.ts, "fopdt", IdentConfig())
+    # the grid's model (1) fit (He's would replace the positions the MILP starts from)
+    res = identify(log, IdentConfig(process="fopdt", refine="none", two_parameter=False))
+    D, _ = disturbance_of(log.pv.astype(float), IdentConfig())
+    fitter = _Fitter(log.op.astype(float), log.pv.astype(float), log.ts, "fopdt", IdentConfig(),
+                     D)
     k0 = gdp_fit._window(res.x_sim, 40, fitter.skip + 1)
     m = gdp_fit.build_model(fitter, res.params, k0, 40, 3 * res.params["f_s"])
     start_objective = pyo.value(m.sae)

@@ -43,9 +43,9 @@ of seeds the synthetic check does not use, and checked on the development set). 
 interval of f_s is the profile-likelihood interval
 {f_s : N ln(SSE(f_s) / SSE_min) <= chi2_1(level)} (Wilks, chi-square with one degree of
 freedom; N the samples fitted), widened on a sticky loop by the persistence of
-the residuals' loss differences (Newey-West, :func:`hac_interval`).  With ``refine`` the grid optimum is refined in
-Pyomo: ``smooth``, the smoothed model (2)-(3) as one NLP (:mod:`mdfpyomo.loopid.pyomo_fit`),
-or ``gdp`` (the default), the disjunctions of model (1) with f_s continuous as one MILP
+the residuals' loss differences (Newey-West, :func:`hac_interval`).  With ``refine``
+the grid optimum is refined in Pyomo: ``smooth``, the smoothed model (2)-(3) as one
+NLP (:mod:`mdfpyomo.loopid.pyomo_fit`), or ``gdp`` (the default), the disjunctions of model (1) with f_s continuous as one MILP
 over a window (:mod:`mdfpyomo.loopid.gdp_fit`); either only proposes an f_s, which joins
 the profile.  On a sticky loop He's two-parameter model (f_s, f_d)
 (:mod:`mdfpyomo.stiction.two_parameter`) is fitted too and kept if its BIC,
@@ -426,6 +426,13 @@ def choose_process(log: LoopLog, cfg: IdentConfig) -> str:
     return "by-fit"
 
 
+def disturbance_of(y: np.ndarray, cfg: IdentConfig) -> tuple[np.ndarray, float]:
+    """(D, omega): the disturbance basis of PV ``y`` under ``cfg`` and its oscillation's
+    frequency, rad per sample (0 without one); :mod:`mdfpyomo.loopid.model`."""
+    omega = oscillation_frequency(y) if cfg.oscillation else 0.0
+    return disturbance_basis(len(y), cfg.load_terms, omega), omega
+
+
 def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     """Fit the loop with and without stiction; the score, f_s and its interval.
 
@@ -446,8 +453,7 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
         return _never_moved(log, u, span, cfg, t0)
     kind = choose_process(log, cfg)
 
-    omega = oscillation_frequency(y) if cfg.oscillation else 0.0
-    D = disturbance_basis(len(y), cfg.load_terms, omega)
+    D, omega = disturbance_of(y, cfg)
     if kind == "by-fit" and cfg.select == "linear":
         kind = select_process(u, y, log.ts, cfg, D)
 
@@ -461,9 +467,14 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
         # (the integrator's c1 costs ln N): a sticky loop's linear fits can
         # prefer the wrong process (docs/stiction-id.md)
         fits = {k: identify_as(k) for k in PROCESS_KINDS}
-        bic = {k: r.n * math.log(max(r.sse1, 1e-300)) + (math.log(r.n) if k == "integrating"
-                                                         else 0.0)
-               for k, (_, _, r) in fits.items()}
+        # judged at each one's f_s without the disturbance basis: its slow cosines
+        # let an integrator follow a self-regulating loop (measured: 3 of 9 FOPDT
+        # loops with a drifting load taken for integrators with them, docs/stiction-id.md)
+        bic = {}
+        for k, (_, _, r) in fits.items():
+            sse_k = _Fitter(u, y, log.ts, k, cfg).best(r.params["f_s"])[0]
+            bic[k] = r.n * math.log(max(sse_k, 1e-300)) + (math.log(r.n)
+                                                           if k == "integrating" else 0.0)
         kind = min(PROCESS_KINDS, key=bic.get)
         fitter, prof, res = fits[kind]
     else:

@@ -126,7 +126,11 @@ def refine(res, fitter, cfg):
 
     p = res.params
     f0 = p["f_s"]
-    m = build_model(fitter.u, fitter.y, fitter.ts, fitter.kind, p, fitter.skip,
+    # the grid's disturbance estimate (load, oscillation) taken off PV: the NLP has
+    # no D columns, and its f_s is only a proposal that the exact profile judges
+    gamma = p.get("dist", [])
+    y = fitter.y - fitter.D @ gamma if len(gamma) else fitter.y
+    m = build_model(fitter.u, y, fitter.ts, fitter.kind, p, fitter.skip,
                     (0.5 * f0, 2.0 * f0))
     solver = ipopt({"tol": 1e-7, "max_iter": 300})
     tau_max = TANH_LIMIT / (m.du_bound + 2.0 * f0)

@@ -106,13 +106,15 @@ def write_report(results: list[dict], summary: dict, out: Path, cfg) -> None:
     md = ["# Stiction from loop data", "",
           f"Detection threshold: score > {cfg.threshold:g} (self-regulating), "
           f"> {cfg.threshold_integrating:g} (integrating; docs/stiction-id.md). f_s in % of "
-          "the OP span, interval: profile likelihood, 95 %.", "",
+          "the OP span, interval: profile likelihood, 95 %, widened on a sticky loop by the "
+          "residuals' persistence. Valve: model (1), or He's (S, J) where its BIC is lower "
+          "(f_s is then He's static band).", "",
           "| file | tag | loop kind | process | score | sticky | f_s % | f_s interval % "
-          "| method | time s | notes |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+          "| valve | method | time s | notes |", "|---" * 12 + "|"]
     for name, r in zip(names, results):
         if r["error"]:
             lines.append(f"{_csv(name)},error,,,,,")
-            md.append(f"| {name} | | | | | | | | | {r['wall_s']:.1f} | error: "
+            md.append(f"| {name} | | | | | | | | | | {r['wall_s']:.1f} | error: "
                       f"{r['error'].replace('|', '/')} |")
             continue
         lines.append(",".join([_csv(name), r["process"], _fmt(r["score"], 6),
@@ -124,7 +126,8 @@ def write_report(results: list[dict], summary: dict, out: Path, cfg) -> None:
                      f"on rows {r['segment'][0]}..{r['segment'][1] - 1}. " + notes)
         md.append(f"| {name} | {r['tag']} | {r['loop_kind']} | {r['process']} | "
                   f"{_fmt(r['score'], 3)} | {_fmt(r['sticky'])} | {_fmt(r['f_s'], 3)} | "
-                  f"{_fmt(r['f_s_lo'], 3)} .. {_fmt(r['f_s_hi'], 3)} | {r['method']} | "
+                  f"{_fmt(r['f_s_lo'], 3)} .. {_fmt(r['f_s_hi'], 3)} | {_valve(r)} | "
+                  f"{r['method']} | "
                   f"{r['wall_s']:.1f} | {notes} |")
         plot_loop(r, name, out / "figures" / f"{Path(name).stem}.png")
     ok = [r["wall_s"] for r in results if not r["error"]]
@@ -135,6 +138,14 @@ def write_report(results: list[dict], summary: dict, out: Path, cfg) -> None:
                f"{max(ok) if ok else float('nan'):.1f} s.", ""]
     write_text(out / "stiction.csv", "\n".join(lines) + "\n")
     write_text(out / "stiction.md", "\n".join(md))
+
+
+def _valve(r: dict) -> str:
+    """The valve model column of stiction.md."""
+    if r.get("valve_model") == "he":
+        return (f"He: S {_fmt(r['S'], 3)}, J {_fmt(r['J'], 3)} (model (1) "
+                f"{_fmt(r['f_s_model1'], 3)})")
+    return "model (1)"
 
 
 def _csv(text: str) -> str:
@@ -164,7 +175,8 @@ def plot_loop(r: dict, name: str, path: Path) -> None:
                  f"{'sticky' if r['sticky'] else 'not sticky'}", fontsize=9)
     a2 = fig.add_subplot(gs[1, :2], sharex=a1)
     a2.plot(t, s["op"], "C1", lw=0.8, label="OP")
-    a2.plot(t, s["x_sim"], "C2", lw=1.0, label="valve position, model (1)")
+    a2.plot(t, s["x_sim"], "C2", lw=1.0, label="valve position, " +
+            ("He's model" if r.get("valve_model") == "he" else "model (1)"))
     a2.set_xlabel("time, min")
     a2.set_ylabel("OP, %")
     a2.legend(fontsize=7)
