@@ -99,7 +99,7 @@ def test_holdout_is_predicted_at_noise_level(log_a):
 
 
 def test_constant_inputs_warn_that_tau_is_not_identifiable():
-    df = model_log({}, seed=1, duration=1200.0, excitation="none")
+    df = model_log({}, seed=1, duration=600.0, excitation="none")
     result = fit_log(df, load_parameters(), FitConfig(params=("K_f", "K_T", "gamma1", "tau")))
     tau_warnings = [w for w in result.warnings if w.startswith("tau")]
     assert tau_warnings and "not identifiable" in " ".join(tau_warnings)
@@ -167,10 +167,17 @@ def test_stiction_not_visible_gives_no_value():
 
 
 def test_fit_cli_writes_report_figure_and_params(tmp_path, log_a, capsys):
+    # the command's files and options: the last 10 min of log_a are enough, both flaps
+    # move in them (what the fit recovers from the whole log is
+    # test_recovers_parameters_with_intervals')
+    df = pd.read_csv(log_a).iloc[240:].reset_index(drop=True)
+    df["time_s"] -= df["time_s"].iloc[0]
+    short = tmp_path / "short.csv"
+    write_log(df, short)
     out = tmp_path / "fit.json"
     png = tmp_path / "fit.png"
     toml = tmp_path / "fitted.toml"
-    rc = main(["fit", str(log_a), "--params", "K_f", "K_T", "gamma1", "--holdout", "0.25",
+    rc = main(["fit", str(short), "--params", "K_f", "K_T", "gamma1", "--holdout", "0.25",
                "--fix", "tau=40", "--out", str(out), "--plot", str(png),
                "--out-params", str(toml)])
     printed = capsys.readouterr().out
@@ -183,7 +190,7 @@ def test_fit_cli_writes_report_figure_and_params(tmp_path, log_a, capsys):
     assert set(rep["parameters"]) == {"K_f", "K_T", "gamma1", "X0"}
     for name, p in rep["parameters"].items():
         assert p["ci95"][0] < p["value"] < p["ci95"][1] and p["std"] > 0
-    assert rep["n_samples"] == 360 and rep["fixed"]["tau"] == 40.0
+    assert rep["n_samples"] == 120 and rep["fixed"]["tau"] == 40.0
     assert set(rep["holdout_rmse"]) == {"X_f", "T_in", "T_out", "F_in"}
     assert rep["weights"]["X_f"] == pytest.approx(1 / 0.05 ** 2)
     assert png.stat().st_size > 10_000

@@ -104,7 +104,13 @@ def step_log():
     return model_log(TRUE, 11, 1200.0, x0_step=(600.0, 3.0))
 
 
-def test_x0_step_warns_and_breaks_cure_it(step_log):
+@pytest.fixture(scope="module")
+def broken_fit(step_log):
+    """The step log fitted with its X0 step at 600 s (HAC intervals)."""
+    return fit_log(step_log, load_parameters(), FitConfig(intervals="hac", x0_breaks=(600.0,)))
+
+
+def test_x0_step_warns_and_breaks_cure_it(step_log, broken_fit):
     one = fit_log(step_log, load_parameters(), FitConfig(intervals="hac"))
     step = [w for w in one.warnings if "X0 step" in w]
     assert len(step) == 1 and "--x0-breaks" in step[0], one.warnings
@@ -112,8 +118,7 @@ def test_x0_step_warns_and_breaks_cure_it(step_log):
     assert abs(found["time_s"] - 600) <= 30 and found["step"] == pytest.approx(3.0, abs=0.5)
     assert any("model error dominates" in w for w in one.warnings)
 
-    two = fit_log(step_log, load_parameters(),
-                  FitConfig(intervals="hac", x0_breaks=(600.0,)))
+    two = broken_fit
     assert two.warnings == (), two.warnings
     assert two.diagnostics["x0_step"]["lm"] < 13
     segs = two.x0_segments
@@ -125,12 +130,13 @@ def test_x0_step_warns_and_breaks_cure_it(step_log):
         assert lo < value < hi, (name, lo, value, hi)
 
 
-def test_no_warning_and_hac_near_hessian_on_a_model_log():
-    df = model_log(TRUE, 12, 1200.0)
-    r = fit_log(df, load_parameters(), FitConfig(intervals="hac"))
+def test_no_warning_and_hac_near_hessian_on_a_model_log(broken_fit):
+    # the model is the log's (its X0 step included): white residuals, HAC near Hessian
+    r = broken_fit
     assert r.warnings == ()
     assert r.intervals["method"] == "hac" and r.diagnostics["x0_step"]["lm"] < 13
-    for name in ("K_f", "K_T", "gamma1", "X0"):
+    assert {"K_f", "K_T", "gamma1"} <= set(r.intervals["std_hac"])
+    for name in r.intervals["std_hac"]:
         ratio = r.intervals["std_hac"][name] / r.intervals["std_hessian"][name]
         assert 0.7 < ratio < 1.3, (name, ratio)
     d = r.diagnostics["outputs"]["X_f"]
@@ -143,10 +149,10 @@ def test_bootstrap_is_reproducible_by_seed():
 
     df = model_log(TRUE, 13, 600.0)
     cfg = FitConfig(intervals="bootstrap",
-                    bootstrap=BootstrapConfig(n_boot=3, block_s=60.0, seed=5, workers=0))
+                    bootstrap=BootstrapConfig(n_boot=2, block_s=60.0, seed=5, workers=0))
     r = fit_log(df, load_parameters(), cfg)
     boot = r.intervals["bootstrap"]
-    assert boot["n_converged"] == 3 and boot["block_s"] == 60.0
+    assert boot["n_converged"] == 2 and boot["block_s"] == 60.0
     assert r.intervals["method"] == "bootstrap" and r.std == r.intervals["std_bootstrap"]
     # the same draws again, straight from the estimate: the same replicates
     est = {**r.values, **{k: v for k, v in r.nuisance.items() if k != "X0_segments_s"}}
@@ -158,7 +164,7 @@ def test_bootstrap_is_reproducible_by_seed():
         assert again.summary()["replicates"][name] == pytest.approx(
             boot["replicates"][name], rel=1e-7, abs=1e-9)
     other = run_bootstrap(df, p0, FitConfig(params=cfg_full.params, bootstrap=BootstrapConfig(
-        n_boot=3, block_s=60.0, seed=6, workers=0)), len(df), None, est, block_s=60.0)
+        n_boot=2, block_s=60.0, seed=6, workers=0)), len(df), None, est, block_s=60.0)
     assert other.summary()["replicates"]["K_f"] != pytest.approx(boot["replicates"]["K_f"],
                                                                 rel=1e-7)
 

@@ -151,7 +151,9 @@ def test_run_from_steady_state_stays_there(params):
 
 
 def _final_change(params, name, size):
-    m = _built(params, n=120, inputs=_step_inputs(params, name, size))
+    # 250 s after the step: past the 25 s delay and the cyclone's lag, and the wall
+    # (time constant ~700 s) has moved the same way
+    m = _built(params, n=60, inputs=_step_inputs(params, name, size, n=61))
     solver.solve(m)
     b = m.dryer
     t0, tf = m.time.first(), m.time.last()
