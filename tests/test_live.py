@@ -304,6 +304,9 @@ def test_the_step_test_through_opc_ua_matches_the_loop_in_process(tmp_path, pki,
     from mdfpyomo.loop.runner import LoopConfig, run_loop
     from mdfpyomo.parameters import DEFAULT_CONTROLLER_PARAMS, load_parameters
 
+    # first in process, then through OPC UA: two busy processes at a time, not three
+    res = run_loop(LoopConfig(method="mpc-windup", scenario="steps", duration=600.0,
+                              progress=False), load_parameters(DEFAULT_CONTROLLER_PARAMS))
     port, env = free_port(), _env(pki)
     server = Proc(["serve", "--speed", str(SPEED), "--port", str(port), "--start-flaps",
                    rest_flaps, "--out", str(tmp_path / "serve")], tmp_path / "serve.txt", env)
@@ -311,8 +314,6 @@ def test_the_step_test_through_opc_ua_matches_the_loop_in_process(tmp_path, pki,
                    "--method", "mpc-windup", "--duration", "600", "--out", str(tmp_path / "run")],
                   tmp_path / "run.txt", env)
     try:
-        res = run_loop(LoopConfig(method="mpc-windup", scenario="steps", duration=600.0,
-                                  progress=False), load_parameters(DEFAULT_CONTROLLER_PARAMS))
         assert client.p.wait(900) == 0, (tmp_path / "run.txt").read_text()[-2000:]
     finally:
         client.stop()

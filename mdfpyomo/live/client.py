@@ -126,6 +126,8 @@ class LiveRun:
         self.transition = False       # the next AUTO sample starts bumplessly
         self.need_start = False       # the last start failed: start at the next sample
         self.first_solve = True       # the NMPC's first solve has no deadline
+        self.mode = "?"               # the last mode read
+        self.reinit = False           # the next AUTO sample restarts the NMPC (after MAN, a restart)
         self.pending = None           # row j - 1, waiting for the inputs of its sample
         self.retry_at = 0.0
         self.connecting = None        # the connection attempt in progress
@@ -250,10 +252,11 @@ class LiveRun:
         self.counts[kind] += 1
         quality, outputs, held = ({}, {}, None) if s is None else self._judge(s)
         read_back = None
-        mode = "?"
+        mode = self.mode if s is None else "?"   # a held sample: the last mode known
         if s is not None:
             read_back = {i: held.get(f"{i}_cmd") for i in ("a_c", "a_f")}
             mode = s.values.get("mode") if s.values.get("mode") in ("MAN", "AUTO") else "?"
+            self.mode = mode
             restart = self.run_id is not None and s.values.get("run_id") != self.run_id
             if self.guard is None or restart or self.need_start:
                 self._complete_pending(None, None)
@@ -263,12 +266,12 @@ class LiveRun:
                         return False
                     self.pending = self._row("unusable", s, quality, outputs, mode)
                     self.need_start = True  # try the start again at the next sample
-                    self.transition = True
+                    self.transition = self.reinit = True
                     return True
                 if restart:
                     self.counts["restarts"] += 1
                     kind = "restart"
-                    self.transition = True
+                    self.transition = self.reinit = True
                     log.warning("the plant restarted (new run_id): estimator restarted")
             else:
                 self._complete_pending(held, read_back)
@@ -312,7 +315,7 @@ class LiveRun:
                 self.ctrl.u_prev = {i: (read_back[i] if read_back[i] is not None
                                         else self.ctrl.u_prev[i]) for i in ("a_c", "a_f")}
                 self.guard.u_last = self.guard.reference(read_back)
-                self.transition = True
+                self.transition = self.reinit = True
                 self.counts["man"] += 1
                 row.update({"source": "track", "X0_hat": r_m.estimates["X0"],
                             "X_f_hat": r_m.state["X_f"], "mhe_ok": r_m.success,
@@ -326,6 +329,9 @@ class LiveRun:
                 log.warning("t=%g s: write failed (%s)", SAMPLE_TIME * self.j, exc)
                 row["link"] = "write-failed"
                 self.transition = True
+                # the command may not have arrived: in effect is the one read this sample
+                self.guard.u_last = self.guard.reference(read_back)
+                row["a_c_cmd"], row["a_f_cmd"] = self.guard.u_last["a_c"], self.guard.u_last["a_f"]
         else:
             row["source"] = "hold"
             if self.link.client is not None:  # stale: the server answers, say we are alive
@@ -339,7 +345,20 @@ class LiveRun:
         return True
 
     def _bumpless(self, read_back: dict) -> None:
-        """Start the NMPC from the commands in effect and the last estimates."""
+        """Start the NMPC from the commands in effect and the last estimates.
+
+        After a gap in which the DCS held exactly what the controller last sent
+        (a lost link, a frozen server), the controller carries on as it was: its
+        last move, its plan and its link's memory still describe the flaps, and
+        restarting them would kick a sticky flap.  Otherwise (MAN, a restarted
+        plant, other commands in effect) it starts again from the commands in effect.
+        """
+        held = all(read_back[i] is not None and abs(read_back[i] - self.guard.u_last[i]) <= 1e-9
+                   for i in ("a_c", "a_f"))
+        if held and not self.reinit:
+            self.transition = False
+            return
+        self.reinit = False
         ctrl = self.ctrl
         u0 = {i: (read_back[i] if read_back[i] is not None else self.guard.u_last[i])
               for i in ("a_c", "a_f")}
@@ -348,6 +367,12 @@ class LiveRun:
         nmpc = ctrl.nmpc
         if self.estimates is not None and hasattr(nmpc, "initialise"):
             nmpc.initialise(ctrl.positions, ctrl.measured, self.estimates)
+        link = getattr(nmpc, "link", None)
+        if getattr(link, "state", None) is not None:
+            # a link with a memory of what it sent (the MPC-aware windup's (21)) starts
+            # again at rest at the commands in effect, as at the start of a run: what it
+            # remembers may never have reached the flaps
+            link.state = None
         self.transition = False
 
     # ---------------------------------------------------------------- run
