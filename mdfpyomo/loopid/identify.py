@@ -138,7 +138,7 @@ class IdentConfig:
     ar_pv: int = 2
     process: str = "auto"
     select: str = "stiction"
-    load_terms: int = 4
+    load_terms: int = 0
     oscillation: bool = True
     two_parameter: bool = True
     fd_ratios: tuple = (0.25, 0.5, 0.75)
