@@ -60,8 +60,13 @@ EPSILON = 0.621945
 #: Celsius to kelvin offset.
 T_ZERO = 273.15
 
-_HW = (-5.8002206e3, 1.3914993, -4.8640239e-2, 4.1764768e-5, -1.4452093e-8,
-       6.5459673)
+#: Hyland-Wexler (1983) coefficients (C8, C9, C10, C11, C12, C13) of the
+#: saturation pressure over liquid water, ln p_ws = C8/T_K + C9 + C10 T_K
+#: + C11 T_K^2 + C12 T_K^3 + C13 ln T_K (p_ws in Pa, T_K in K; ASHRAE
+#: Handbook, valid 0..200 degC); :func:`saturation_pressure` and the PDE
+#: plant's tube (:mod:`mdfpyomo.plant.tube`) both read them from here.
+HYLAND_WEXLER = (-5.8002206e3, 1.3914993, -4.8640239e-2, 4.1764768e-5, -1.4452093e-8,
+                 6.5459673)
 
 
 def _is_pyomo(*args) -> bool:
@@ -111,7 +116,7 @@ def saturation_pressure(T):
     """
     exp, log, _ = _fns(T)
     T_K = T + T_ZERO
-    c8, c9, c10, c11, c12, c13 = _HW
+    c8, c9, c10, c11, c12, c13 = HYLAND_WEXLER
     return exp(c8 / T_K + c9 + c10 * T_K + c11 * T_K**2 + c12 * T_K**3
                + c13 * log(T_K))
 

@@ -40,6 +40,8 @@ from dataclasses import dataclass
 import numpy as np
 import pyomo.environ as pyo
 
+from mdfpyomo.estimation.least_squares import (FIT_SOLVER_OPTIONS, FitError, converged,
+                                               fix_dofs, simulated_model, solve_model)
 from mdfpyomo.logs import SAMPLE_TIME
 from mdfpyomo.parallel import run_tasks
 
@@ -112,23 +114,21 @@ class BootstrapResult:
 
 def _worker_model(payload: dict):
     """The payload's weighted fit model at the estimate, built once per process."""
-    from mdfpyomo.estimation.fit import _fix_dofs, _simulated_model, _solve, _ok, FitError
-
     key = payload["token"]
     if key in _MODELS:
         return _MODELS[key]
     _MODELS.clear()   # one bootstrap at a time: drop models of earlier runs
-    m, _ = _simulated_model(payload["df"], payload["params"], payload["cfg"], payload["n_fit"],
-                            payload["skip"], payload["options"], sample_weights=True)
+    m, _ = simulated_model(payload["df"], payload["params"], payload["cfg"], payload["n_fit"],
+                           payload["skip"], payload["options"], sample_weights=True)
     est = payload["estimate"]
     for name, v in zip(m.theta_names + m.nuisance_names, m.theta_vars + m.nuisance_vars):
         v.set_value(est[name])
     # the trajectory at the estimate: every replicate starts from it
-    _fix_dofs(m, True)
-    results, _, _ = _solve(m, payload["options"])
-    if not _ok(results):
+    fix_dofs(m, True)
+    results, _, _ = solve_model(m, payload["options"])
+    if not converged(results):
         raise FitError("the bootstrap could not simulate the model at the fit's estimate")
-    _fix_dofs(m, False)
+    fix_dofs(m, False)
     start = [(v, v.value) for v in m.component_data_objects(pyo.Var, descend_into=True)]
     _MODELS[key] = (m, start)
     return _MODELS[key]
@@ -136,8 +136,6 @@ def _worker_model(payload: dict):
 
 def refit(payload: dict, i: int) -> tuple[int, list]:
     """Replicate i: draw its block weights, refit from the estimate; (i, estimates or NaNs)."""
-    from mdfpyomo.estimation.fit import _ok, _solve
-
     m, start = _worker_model(payload)
     for v, val in start:
         v.set_value(val, skip_validation=True)
@@ -146,8 +144,8 @@ def refit(payload: dict, i: int) -> tuple[int, list]:
     for k in range(payload["n_fit"]):
         m.w[k] = float(w[k])
     try:
-        results, _, _ = _solve(m, payload["options"])
-        ok = _ok(results)
+        results, _, _ = solve_model(m, payload["options"])
+        ok = converged(results)
     except Exception:  # noqa: BLE001 - a failed refit is a NaN replicate, counted in the report
         ok = False
     dofs = dict(zip(m.theta_names + m.nuisance_names, m.theta_vars + m.nuisance_vars))
@@ -171,8 +169,6 @@ def run_bootstrap(df, params, cfg, n_fit: int, skip, estimate: dict, block_s: fl
     -------
     BootstrapResult
     """
-    from mdfpyomo.estimation.fit import FIT_SOLVER_OPTIONS
-
     bcfg = cfg.bootstrap
     block_rows = int(max(1, min(round(block_s / SAMPLE_TIME), n_fit)))
     payload = {"token": uuid.uuid4().hex, "df": df, "params": params, "cfg": cfg,

@@ -2,7 +2,8 @@
 
 :class:`DryerExperiment` hands Pyomo's parameter-estimation tool
 (:mod:`pyomo.contrib.parmest`) the very model :func:`mdfpyomo.estimation.fit.fit_log`
-solves: the dryer block collocated over a log (:func:`build_fit_model`),
+solves: the dryer block collocated over a log
+(:func:`mdfpyomo.estimation.least_squares.build_fit_model`),
 driven by the logged positions and disturbances and simulated at the same
 initial guess.  ``get_labeled_model`` labels it with parmest's Suffixes:
 
@@ -37,8 +38,9 @@ import pyomo.environ as pyo
 from pyomo.contrib.parmest.experiment import Experiment
 
 from mdfpyomo import solver
-from mdfpyomo.estimation.fit import (FIT_SOLVER_OPTIONS, FitConfig, _fix_dofs,
-                                     _simulated_model, initial_guess)
+from mdfpyomo.estimation.closed_form import initial_guess
+from mdfpyomo.estimation.fit_config import FitConfig
+from mdfpyomo.estimation.least_squares import FIT_SOLVER_OPTIONS, fix_dofs, simulated_model
 from mdfpyomo.logs import LogInfo
 from mdfpyomo.parameters import Parameters, with_overrides
 
@@ -76,9 +78,9 @@ class DryerExperiment(Experiment):
     def create_model(self):
         """The fit's model, simulated at the initial guess, its unknowns free."""
         options = {**FIT_SOLVER_OPTIONS, **dict(self.cfg.solver_options)}
-        m, _ = _simulated_model(self.df, self.params, self.cfg, len(self.df), self.skip,
-                                options)
-        _fix_dofs(m, False)
+        m, _ = simulated_model(self.df, self.params, self.cfg, len(self.df), self.skip,
+                               options)
+        fix_dofs(m, False)
         m.obj.deactivate()  # parmest writes its own objective
         self.model = m
         return m

@@ -49,7 +49,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from mdfpyomo.estimation.fit import estimate_stiction, flow_factor, mixing_ratio
+from mdfpyomo.estimation.closed_form import estimate_stiction, flow_factor, mixing_ratio
 from mdfpyomo.logs import POSITION_OF
 from mdfpyomo.loopid.identify import IdentConfig, profile_fs, profile_optimum, stick_slip
 from mdfpyomo.stiction import law
@@ -67,7 +67,7 @@ class PositionFit:
     f_s, f_s_lo, f_s_hi : band of model (1) and its profile-likelihood interval, %.
     bracket : (lower, upper) that the identified positions' slip pattern allows,
         %: the largest command change the flaps did not follow and the smallest
-        they did (:func:`mdfpyomo.estimation.fit.estimate_stiction` on them).
+        they did (:func:`mdfpyomo.estimation.closed_form.estimate_stiction` on them).
         Every f_s in it plays the same pattern; the profile can tell them apart
         only through the start positions, so a bracket wider than the profile
         interval is what the log really knows.

@@ -69,11 +69,11 @@ from scipy.integrate import solve_ivp
 
 from mdfpyomo.plant.mixing import R_DRY, temperature_from_enthalpy
 from mdfpyomo.plant.parameters import TubeParameters
-from mdfpyomo.properties import _HW, EPSILON, T_ZERO
+from mdfpyomo.properties import EPSILON, HYLAND_WEXLER, T_ZERO
 
 # Hyland-Wexler coefficients shared with mdfpyomo.properties.saturation_pressure;
 # the integrand needs the pressure *and* its slope, in scalar math for speed.
-_C8, _C9, _C10, _C11, _C12, _C13 = _HW
+_C8, _C9, _C10, _C11, _C12, _C13 = HYLAND_WEXLER
 
 
 def _p_ws(T: float) -> tuple[float, float]:
