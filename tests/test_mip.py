@@ -120,6 +120,9 @@ def _check_mip_loop(r, steps):
     assert mip["time_limit_hits"] == int(ts["mip_time_limit_hit"].sum())
 
 
+# 11 s of CPU (85 s under load): SCIP's MINLP in a closed loop; the MIQP closed loop
+# (test_miqp.py) checks the same predictions of the sticky plant by default
+@pytest.mark.slow
 def test_mip_closed_loop_with_scip_predicts_the_sticky_plant():
     pytest.importorskip("pyscipopt")
     # the default 4 s: each candidate NLP has it as max_cpu_time, ample on a loaded machine
