@@ -213,7 +213,9 @@ def test_bad_log_one_line_non_zero_exit(defect, good, tmp_path, capsys):
     _check(defect, path, out, rc, capsys.readouterr().err)
 
 
-SUBPROCESS = ("repeated_column", "inlet_degF", "flaps_never_move", "binary")
+#: through the installed command by default: an error and the warning (3 s of CPU each,
+#: nearly all of it the command's start; the in-process test above runs every defect)
+SUBPROCESS = ("binary", "flaps_never_move")
 
 
 @pytest.mark.parametrize("defect", [

@@ -35,6 +35,10 @@ def test_loop_survives_injected_solver_failures():
     assert r.metrics["deadline_misses"] == int(late.sum())
 
 
+# 11 s of CPU (60 s under load): a 400 s loop, its step at 300 s; model (1) of the plant's
+# flaps is checked on hand-made sequences (test_plant.py) and in the MIP closed loops,
+# whose model (1) predicts the sticky plant's positions (test_miqp.py)
+@pytest.mark.slow
 def test_sticky_flaps_move_less_than_commanded():
     r = run_loop(LoopConfig(method="nocomp", duration=400.0, progress=False), P)
     ts = r.timeseries

@@ -55,6 +55,9 @@ def test_perfect_flaps_show_no_stiction():
     assert 40 < ident.K_f < 100 and 0.5 < ident.K_T < 2
 
 
+# 20 s of CPU (two fits of a 30 min PDE log): the identification alone is the test above,
+# the fit with known positions test_estimation.py's
+@pytest.mark.slow
 def test_fit_identifies_the_positions_a_log_lacks(tmp_path, sticky_log):
     path = tmp_path / "commands_only.csv"
     write_log(sticky_log, tmp_path / "full.csv")
