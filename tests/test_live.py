@@ -3,9 +3,10 @@
 Default run: the write guard, the tag map, the value screen, the refused
 anonymous write (a real server in this process) and NaN / frozen tags
 caught through a real server and client in this process.  Marked slow:
-the step test through OPC UA against ``mdfpyomo loop`` in process, and a
+the step test through OPC UA against ``mdfpyomo loop`` in process, a
 server stopped (SIGSTOP) for 20 s of plant time then killed and restarted,
-with ``mdfpyomo serve`` and ``mdfpyomo run`` as subprocesses.  Every
+with ``mdfpyomo serve`` and ``mdfpyomo run`` as subprocesses, and MAN /
+AUTO with an operator and the watchdog (in this process).  Every
 server listens on a free port the test picks and is stopped by the test.
 """
 
@@ -374,3 +375,75 @@ def test_a_server_stopped_then_restarted_the_client_holds_reconnects_and_resumes
     check_commands(record)                              # applied
     check_commands(record, "a_c_written", "a_f_written")  # as the client wrote them
     print(f"{len(record)} samples in the server's record, {len(log)} in the client's log")
+
+
+@pytest.mark.slow
+def test_man_auto_is_bumpless_and_the_watchdog_holds_the_flaps(tmp_path, pki):
+    from mdfpyomo.live.certs import CLIENT_URI
+    from mdfpyomo.live.client import LiveRun, RunConfig
+    from mdfpyomo.loop.runner import LoopConfig
+    from mdfpyomo.parameters import DEFAULT_CONTROLLER_PARAMS, load_parameters
+    from asyncua.crypto.security_policies import SecurityPolicyBasic256Sha256
+
+    add_user(pki, "op", "operator")
+    cfg = _serve_cfg(tmp_path, pki, speed=5.0, watchdog=2, actuator="perfect")
+    run_cfg = RunConfig(url=cfg.url, out=tmp_path / "run", speed=cfg.speed, progress=False)
+    live = LiveRun(run_cfg, LoopConfig(method="perfect", progress=False),
+                   load_parameters(DEFAULT_CONTROLLER_PARAMS), load_tags(), pki,
+                   read_credentials(pki, "controller")[1])
+    log_csv = run_cfg.out / "log.csv"
+
+    async def operator():
+        while _rows(log_csv) < 5:
+            await asyncio.sleep(0.1)
+        c = Client(cfg.url)
+        c.application_uri = CLIENT_URI
+        c.set_user("op")
+        c.set_password(read_credentials(pki, "op")[1])
+        await c.set_security(SecurityPolicyBasic256Sha256, str(pki.client_cert),
+                             str(pki.client_key), server_certificate=str(pki.server_cert))
+        await c.connect()
+        mode, cmd = c.get_node("ns=2;s=Dryer.mode"), c.get_node("ns=2;s=Dryer.a_c_cmd")
+        await mode.write_value(ua.DataValue(ua.Variant("MAN", ua.VariantType.String)))
+        n = _rows(log_csv)
+        while _rows(log_csv) < n + 2:  # the controller has seen MAN and stopped writing
+            await asyncio.sleep(0.1)
+        manual = await c.get_node("ns=2;s=Dryer.a_c_out").read_value() - 3.0
+        await cmd.write_value(ua.DataValue(ua.Variant(manual, ua.VariantType.Double)))
+        n = _rows(log_csv)
+        while _rows(log_csv) < n + 6:
+            await asyncio.sleep(0.1)
+        await mode.write_value(ua.DataValue(ua.Variant("AUTO", ua.VariantType.String)))
+        n = _rows(log_csv)
+        while _rows(log_csv) < n + 6:
+            await asyncio.sleep(0.1)
+        await c.disconnect()
+        live.stop()
+        return manual
+
+    async def main():
+        server, task = await _start_server(cfg, pki, start_flaps=(12.0, 11.0))
+        try:
+            run = asyncio.ensure_future(live.run())
+            manual = await operator()
+            await run
+            await asyncio.sleep(6 * cfg.period)  # the heartbeat is silent: the watchdog trips
+        finally:
+            server.stop()
+            await task
+        return manual
+
+    manual = asyncio.run(main())
+    log = pd.read_csv(log_csv, keep_default_na=False)
+    man = log[log["mode"] == "MAN"]
+    assert len(man) >= 4 and (man["source"] == "track").all()
+    rec = pd.read_csv(cfg.out / "commands.csv", keep_default_na=False)
+    assert (np.abs(rec["a_c_cmd"] - manual) < 1e-6).sum() >= 3  # the operator's command applied
+    back = log.index[(log["mode"] == "AUTO") & (log.index > man.index[-1])][0]
+    # bumpless: the first AUTO command moves at most the rate limit from the operator's
+    assert abs(log["a_c_cmd"][back] - manual) <= LIMITS.du_max + 1e-9
+    check_commands(rec)
+    trip = rec[rec["action"] == "watchdog-hold"]
+    assert len(trip) == 1 and (rec["mode"].iloc[-1] == "MAN")
+    after = rec.loc[trip.index[0]:]
+    assert (after["a_c_cmd"] == after["a_c_cmd"].iloc[0]).all()  # held where they were

@@ -73,6 +73,8 @@ class ServedPlant:
             self.reading = dict(self.pde.initialise(a_c0, a_f0, d0))
             self.reading["X_f_true"] = self.pde.true_values()["X_f"]
         else:
+            import pyomo.environ as pyo
+
             from mdfpyomo.loop.model_plant import ModelPlant
 
             self.act = {i: make_actuator(actuator, pp.actuators) for i in ("a_c", "a_f")}
@@ -80,7 +82,7 @@ class ServedPlant:
             d = self._model_inputs(d0)
             self.model = ModelPlant(load_parameters(params), {**pos, **d})
             b, t0 = self.model.m.dryer, self.model.times[0]
-            y = {n: float(getattr(b, n)[t0].value) for n in ("X_f", "T_in", "T_out", "F_in")}
+            y = {n: float(pyo.value(getattr(b, n)[t0])) for n in ("X_f", "T_in", "T_out", "F_in")}
             self.reading = {"a_c_pos": pos["a_c"], "a_f_pos": pos["a_f"],
                             **{n: d[n] for n in ("q_f", "T_amb", "W_amb", "T_hot")},
                             **y, "X_f_true": y["X_f"]}
