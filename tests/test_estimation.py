@@ -40,6 +40,14 @@ def log_a(tmp_path_factory):
     return path
 
 
+@pytest.fixture(scope="module")
+def fit_a(log_a):
+    """log_a fitted on its first 70 % (the rest a hold-out), without its truth columns."""
+    df, info = read_log(log_a)
+    df = df.drop(columns=["X0_true", "X_true"])   # evaluation-only truth
+    return fit_log(df, load_parameters(), FitConfig(holdout=0.3), info)
+
+
 def check_recovery(result, true):
     tol = {"K_f": 0.02, "K_T": 0.02, "gamma1": 0.05, "X0": 0.02}
     for name, value in true.items():
@@ -51,10 +59,9 @@ def check_recovery(result, true):
         assert 0 < result.std[name] < 0.01 * value, (name, result.std[name])
 
 
-def test_recovers_parameters_with_intervals(log_a):
-    df, info = read_log(log_a)
-    df = df.drop(columns=["X0_true", "X_true"])   # evaluation-only truth
-    result = fit_log(df, load_parameters(), FitConfig(), info)
+def test_recovers_parameters_with_intervals(fit_a):
+    # from 21 of the log's 30 min (the fit the hold-out test predicts with)
+    result = fit_a
     check_recovery(result, {**TRUE_A, "X0": 50.0})
     assert "terminated successfully" in result.solver_status
     # residuals at the noise levels: the weights are right
@@ -86,9 +93,8 @@ def test_x0_held_at_nominal_when_asked():
     check_recovery(result, TRUE_A)
 
 
-def test_holdout_is_predicted_at_noise_level(log_a):
-    df, info = read_log(log_a)
-    result = fit_log(df, load_parameters(), FitConfig(holdout=0.3), info)
+def test_holdout_is_predicted_at_noise_level(fit_a):
+    result = fit_a
     assert result.n_fit == 252 and result.n_samples == 360
     assert set(result.holdout_rmse) == {"X_f", "T_in", "T_out", "F_in"}
     # the model is the plant here: the open-loop prediction is as good as the fit

@@ -182,13 +182,17 @@ def test_bootstrap_on_a_local_cluster_matches_in_process():
 
 
 def test_fit_cli_breaks_and_method_in_report(tmp_path, step_log, capsys):
+    # the command's options and report on 10 min of the step log, its step 300 s in
+    # (the fit itself: broken_fit)
     log = tmp_path / "step.csv"
-    write_log(step_log, log)
+    short = step_log.iloc[60:180].reset_index(drop=True)
+    short["time_s"] -= short["time_s"].iloc[0]
+    write_log(short, log)
     out = tmp_path / "fit.json"
-    rc = main(["fit", str(log), "--x0-breaks", "600", "--intervals", "hac",
+    rc = main(["fit", str(log), "--x0-breaks", "300", "--intervals", "hac",
                "--out", str(out)])
     printed = capsys.readouterr().out
-    assert rc == 0 and "intervals: hac" in printed and "600..1195 s" in printed
+    assert rc == 0 and "intervals: hac" in printed and "300..595 s" in printed, printed
     rep = json.loads(out.read_text())
     assert rep["intervals"]["method"] == "hac" and rep["intervals"]["hac_bandwidth"] >= 0
     assert len(rep["x0_segments"]) == 2 and "X0" not in rep["parameters"]
