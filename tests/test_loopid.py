@@ -114,7 +114,9 @@ def test_auc_closed_form():
     assert auc([1, 1, np.nan, 0], [1, 0, 1, 0]) == pytest.approx(0.375)
 
 
-@pytest.mark.parametrize("kind", ["fopdt", "integrating"])
+# integrating: slow (9 s of CPU); test_plain_csv_process_is_chosen_with_stiction recovers
+# an integrating loop's f_s by default
+@pytest.mark.parametrize("kind", ["fopdt", pytest.param("integrating", marks=pytest.mark.slow)])
 def test_known_f_s_is_recovered(tmp_path, kind):
     # seeded loops of the synthetic check (random process, tuning and set points); the
     # kind given, as a tag's letter gives it (a plain CSV's kind by fit is checked in
@@ -128,6 +130,10 @@ def test_known_f_s_is_recovered(tmp_path, kind):
         assert r.f_s_lo <= r.f_s <= r.f_s_hi
 
 
+# slow (13 s of CPU: two fits of both processes); by default the sticky side is in
+# test_plain_csv_process_is_chosen_with_stiction, the healthy valve's in
+# test_external_oscillation_with_a_healthy_valve_is_not_sticky
+@pytest.mark.slow
 def test_score_sign_sticky_against_linear_valve(tmp_path):
     scores = {}
     for f_s in (0.0, 1.0):
