@@ -107,15 +107,19 @@ class ProcessNMPC:
             inputs=model.sticky_inputs, u_s=lambda m, i: m.ss.component(i)[POINT],
             position=lambda m, i: m.u_now[i])
         self.m = self._build()
+        self._compile()
+        self._initialised = False
+        self._last_plan = None
+
+    def _compile(self) -> None:
+        """The kept NLP of the built model and the positions of its held numbers."""
         # a held number that no active equation reads (an input at t0 of a block with
         # no algebraic equation there, the position for a link that does not use it)
         # is not in the NLP: it is left out, and so are its values
         self._used = used_vars(self.m)
         self.kept = KeptNLP(self.m, [v for v in self._held() if v in self._used],
-                            options={**cfg.ipopt, "max_cpu_time": cfg.max_cpu_time})
+                            options={**self.cfg.ipopt, "max_cpu_time": self.cfg.max_cpu_time})
         self._index()
-        self._initialised = False
-        self._last_plan = None
 
     # ------------------------------------------------------------------ build
     def _build(self):

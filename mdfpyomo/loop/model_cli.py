@@ -26,9 +26,11 @@ def run_model(args) -> int:
     if dryer_only:
         raise PathError(f"{dryer_only[0]} is the dryer's; with --model the loop's own model "
                         "and plant are used")
+    if args.method == "mip" and args.solver != "scip":
+        raise PathError(f"--solver {args.solver}: on a loop model the MIP is solved by scip")
     lm = read_loop_model(args.model)
     comp = _compensation_settings(args)
-    cfg = loop_config(lm, args.method, compensation=comp)
+    cfg = loop_config(lm, args.method, compensation=comp, mip_time_limit=args.mip_time_limit)
     res = run_identified_loop(lm, args.method, seed=args.seed, duration=args.duration,
                               progress=not args.quiet, cfg=cfg)
     run = {"model": str(args.model), "method": args.method, "seed": args.seed,

@@ -13,9 +13,10 @@ At sample k (t_k = k ts):
    plant's actuator (model (1) with the plant's band, or perfect) moves and
    the plant runs sample k.
 
-The methods are the rows of :data:`mdfpyomo.loop.methods.METHODS` that a
-process model supports (:data:`MODEL_METHODS`: all but ``mip``, whose
-formulations are the dryer's) plus ``pi`` and ``pi-knocker``.  The
+The methods are the rows of :data:`mdfpyomo.loop.methods.METHODS`
+(:data:`MODEL_METHODS`; ``mip`` is model (1) as disjunctions in the same
+problem, solved by SCIP within ``mip_time_limit``) plus ``pi`` and
+``pi-knocker``.  The
 compensation settings are written for the dryer's band and scaled to the
 model's (:func:`mdfpyomo.stiction.settings.scaled_to_band`).  A failed
 solve never stops the loop: the NMPC sends the next move of its previous
@@ -48,8 +49,10 @@ from mdfpyomo.stiction.windup import ExternalWindup
 
 log = logging.getLogger("mdfpyomo.loop")
 
-#: The NMPC methods a process model runs (the dryer's MIP is not one of them).
-NMPC_METHODS = ("perfect", "nocomp", "ext-windup", "mpc-windup", "db-penalty", "tanh-model")
+#: The NMPC methods a process model runs: every row of METHODS (``mip``: model (1) as
+#: disjunctions, solved by SCIP, :mod:`mdfpyomo.control.process_mip`).
+NMPC_METHODS = ("perfect", "nocomp", "ext-windup", "mpc-windup", "db-penalty", "tanh-model",
+                "mip")
 #: The loop's own controller as the baseline, and a model-free compensation on it.
 PI_METHODS = BASELINE_METHODS
 MODEL_METHODS = NMPC_METHODS + PI_METHODS
@@ -67,6 +70,7 @@ class ModelLoopConfig:
     tanh_tau : the sharpness of (3) for ``tanh-model``, for the dryer's band, 1/%.
     knocker_h : samples between the knocker's pulses.
     knocker_a : the knocker's pulse in units of the band f_s.
+    mip_time_limit : SCIP's limit per execution of ``mip``, s.
     deadline : the time budget of one sample, s (None: the sample time).
     progress : print a line to stderr every 50 samples.
     """
@@ -78,6 +82,7 @@ class ModelLoopConfig:
     tanh_tau: float = 20.0
     knocker_h: int = 3
     knocker_a: float = 1.0
+    mip_time_limit: float = 4.0
     deadline: float | None = None
     progress: bool = False
 
@@ -144,7 +149,12 @@ def run_model_loop(model: ProcessModel, plant, setpoints, duration: float,
             if method == "pi-knocker" else None
         nmpc = mhe = None
     else:
-        nmpc = ProcessNMPC(model, cfg.nmpc, link=make_link(method, model.f_s, cfg))
+        if method == "mip":
+            from mdfpyomo.control.process_mip import ProcessMIPConfig, ProcessMIPNMPC
+
+            nmpc = ProcessMIPNMPC(model, cfg.nmpc, ProcessMIPConfig(time_limit=cfg.mip_time_limit))
+        else:
+            nmpc = ProcessNMPC(model, cfg.nmpc, link=make_link(method, model.f_s, cfg))
         mhe = ProcessMHE(model, cfg.mhe)
         mhe.start(plant.measure(), positions)
         ext = {i: ExternalWindup(scaled_to_band(cfg.compensation, model.f_s).windup,

@@ -6,9 +6,14 @@ Per sample k of ts seconds (zero-order hold, exact for the block of
     x(k)    = model (1) of c(k) clipped to [0, 100] from x(k-1), band f_s   (a perfect valve: c(k))
     FOPDT:        PV(k+1) = a PV(k) + (1 - a) (K (x(k-d) + l(k)) + c0),  a = exp(-ts / T)
     integrating:  PV(k+1) = PV(k) + ts K (x(k-d) + l(k) - u_bal)
-    l(k+1)  = l(k) + sigma_l w(k) + the scenario's load steps          (w ~ N(0, 1))
+    r(k+1)  = r(k) + sigma_l w(k)                                        (w ~ N(0, 1))
+    l(k+1)  = b l(k) + (1 - b) r(k) + the scenario's load steps,  b = exp(-ts / T_l)
     PV_meas(k) = PV(k) + sigma_v v(k)                                   (v ~ N(0, 1))
 
+The load is slow: the identified random walk r of the residual, seen
+through a first-order lag of T_l = 2 (T + theta) (an integrator: 20
+theta), at least 5 ts, so that it drifts as the log's load did without
+the sample-to-sample part that the residual's estimate of it also holds.
 The plant uses the valve law of the package (:func:`mdfpyomo.stiction.law.stick_slip`,
 the same as the dryer's flaps) and nothing of the controller's Pyomo model.
 """
@@ -65,6 +70,11 @@ class LoopPlant:
         self.position = clip(valve0, 0.0, 100.0)
         self._past = [self.position] * (lm.delay + 1)  # x(k-d) .. x(k), oldest first
         self.load = 0.0
+        self._walk = 0.0
+        theta = lm.delay * lm.sample_time
+        T_l = max(2.0 * (lm.T + theta) if lm.kind == "fopdt" else 20.0 * theta,
+                  5.0 * lm.sample_time)
+        self._b = math.exp(-lm.sample_time / T_l)
         self.time = 0.0
         # an integrator rests only at valve0 = u_bal; it starts at its set point
         self.pv = lm.steady_pv(self.position) if lm.kind == "fopdt" else lm.setpoint
@@ -92,8 +102,10 @@ class LoopPlant:
         else:
             self.pv = self.pv + self.ts * lm.K * (x + self.load - lm.u_bal)
         self.time += self.ts
-        self.load += self.sigma_l * self.rng.normal()
+        self.load = self._b * self.load + (1.0 - self._b) * self._walk
+        self._walk += self.sigma_l * self.rng.normal()
         for t, size in self._steps:
             if self.time - self.ts < t <= self.time:
+                self._walk += size
                 self.load += size
         return {"valve": self.position}

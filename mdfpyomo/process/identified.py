@@ -13,7 +13,9 @@ the valve alone::
 
 (the zero-order-hold discretisation of the block of :mod:`mdfpyomo.process.loop_model`),
 T on a geometric grid and d within two samples of the identification's, K,
-c0, c1 by least squares.  The residual r = PV - PV^ gives the noise: the
+c0, c1 by least squares together with four slow cosines cos(pi j k / n) that
+take a load drifting under the loop (which would otherwise bias K).  A log whose PV never
+moved (or whose fit has no gain) has no process to model: one error.  The residual r = PV - PV^ gives the noise: the
 measurement noise from its sample-to-sample differences, std(diff r)/sqrt 2,
 and the load's random walk from its 10-sample moving average, as % of valve
 (:func:`noise_levels`).  Rough, and said so in docs/own-process.md.  The loop's own PI
@@ -28,10 +30,13 @@ import math
 import numpy as np
 
 from mdfpyomo.control.pi import pi_from_log
+from mdfpyomo.parameters import ParameterError
 from mdfpyomo.process.loop_model import LoopModel
 
 #: Time constants tried, samples.
 LAGS = np.geomspace(0.3, 300.0, 80)
+#: Slow cosines on which a drifting load is fitted with the process.
+DRIFT_TERMS = 4
 
 
 def _response(x: np.ndarray, kind: str, lag: float, d: int, ts: float) -> np.ndarray:
@@ -47,25 +52,39 @@ def _response(x: np.ndarray, kind: str, lag: float, d: int, ts: float) -> np.nda
     return z
 
 
+def drift_basis(n: int, m: int = DRIFT_TERMS) -> np.ndarray:
+    """The slow cosines cos(pi j k / n), j = 1..m, that a drifting load is fitted on."""
+    k = np.arange(n)
+    return np.column_stack([np.cos(np.pi * j * k / n) for j in range(1, m + 1)])
+
+
 def fit_output_error(x: np.ndarray, pv: np.ndarray, ts: float, kind: str,
                      d0: int) -> dict:
-    """The output-error fit (module docstring); returns K, T, c0, u_bal, delay, residual."""
+    """The output-error fit (module docstring); returns K, T, c0, u_bal, delay, residual.
+
+    A slow load drifting under the loop is fitted with the process, on
+    :data:`DRIFT_TERMS` slow cosines, so that it does not bias K (the residual
+    returned keeps the drift, for the noise estimate).
+    """
     n = len(pv)
+    basis = drift_basis(n)
     best = None
     lags = LAGS if kind == "fopdt" else [1.0]
     for d in range(max(0, d0 - 2), d0 + 3):
         for lag in lags:
             z = _response(x, kind, float(lag), d, ts)
             cols = [z, np.ones(n)] + ([np.arange(n, dtype=float)] if kind == "integrating" else [])
-            A = np.column_stack(cols)
+            A = np.column_stack(cols + [basis])
             theta, *_ = np.linalg.lstsq(A, pv, rcond=None)
             r = pv - A @ theta
             sse = float(r @ r)
             if best is None or sse < best[0]:
-                best = (sse, lag, d, theta, r)
-    _, lag, d, theta, r = best
+                best = (sse, lag, d, theta, A)
+    _, lag, d, theta, A = best
+    q = 2 if kind == "fopdt" else 3
     K = float(theta[0])
-    out = {"K": K, "delay": int(d), "residual": r, "c0": float(theta[1])}
+    residual = pv - A[:, :q] @ theta[:q]
+    out = {"K": K, "delay": int(d), "c0": float(theta[1]), "residual": residual}
     if kind == "fopdt":
         out.update(T=float(lag * ts), u_bal=0.0)
     else:
@@ -114,7 +133,14 @@ def loop_model_from_result(res: dict, name: str | None = None) -> LoopModel:
     lo, span = op_span(op)
     x = 100.0 * (np.asarray(s["x_sim"], dtype=float) - lo) / span
     kind = res["process"]
+    if np.ptp(pv) <= 1e-9 * max(1.0, abs(float(np.mean(pv)))) or res.get("method") == "constant PV":
+        raise ParameterError(f"{res['path']}: PV never moved in the log: no process to model")
     fit = fit_output_error(x, pv, ts, kind, int(res["params"].get("d", 0)))
+    # a gain whose whole valve range moves PV by a thousandth of its range is no gain
+    reach = abs(fit["K"]) * np.ptp(x) * (ts * len(pv) if kind == "integrating" else 1.0)
+    if not reach > 1e-3 * np.ptp(pv):
+        raise ParameterError(f"{res['path']}: the fit finds no gain from OP to PV "
+                             f"(K = {fit['K']:.3g}): no process to model")
     noise, load = noise_levels(fit["residual"], fit["K"], kind, ts)
     opp = 100.0 * (op - lo) / span
     pi = pi_from_log(opp, pv, sp, ts)
