@@ -256,9 +256,13 @@ def test_balances_close_at_every_sample_under_excitation_and_noise():
 def test_plant_settles_to_its_steady_state_under_constant_inputs():
     plant = Plant(P, actuator="perfect")
     plant.initialise(OP.a_c, OP.a_f)
-    d = {"T_hot": OP.T_hot + 15.0}
-    ys = [plant.step(OP.a_c + 3, OP.a_f, d) for _ in range(1400)]  # 7000 s, ~7 wall time constants
-    T_ss, _, res = plant.steady_state(OP.a_c + 3, OP.a_f, d)
+    # steps of 1.5 % and 7.5 K: the distance left after 5500 s (~5 wall time
+    # constants of ~1200 s) is half that of steps twice the size, so 1100 samples meet
+    # the bars below (measured: 0.0009 % X_f, 0.007 K T_out, 0.05 K wall; steps of 3 %
+    # and 15 K needed 1400), and X_f still moves by 0.13 points after the first 5 min
+    d = {"T_hot": OP.T_hot + 7.5}
+    ys = [plant.step(OP.a_c + 1.5, OP.a_f, d) for _ in range(1100)]
+    T_ss, _, res = plant.steady_state(OP.a_c + 1.5, OP.a_f, d)
     X_f = np.array([y["X_f"] for y in ys])
     T_out = np.array([y["T_out"] for y in ys])
     assert abs(X_f[-1] - X_f[-13]) < 0.01                  # last minute: flat
