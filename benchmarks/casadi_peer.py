@@ -3,9 +3,11 @@
 Benchmark-only: this file restates the dryer equations (4)-(16) and the
 NMPC problem (17) in CasADi on purpose, so that mdfpyomo can be timed
 against a second implementation of the same problem.  The package never
-imports it, and casadi is not a dependency of the package (install it into
-the .venv with ``pip install casadi==3.8.2``, or the optional ``bench``
-extra).  If the model or the NMPC of mdfpyomo change, this file must follow
+imports it; casadi is in the .venv after ``scripts/setup.sh`` (the
+``ipopt-casadi`` extra: the package's cyipopt is built against the Ipopt
+inside its wheel, so both sides then run the same libipopt), or install
+it with ``pip install casadi==3.8.2`` / the optional ``bench`` extra).
+If the model or the NMPC of mdfpyomo change, this file must follow
 (``--check`` compares the two first moves).
 
 The problem is the one of :class:`mdfpyomo.control.nmpc.NMPC` with the

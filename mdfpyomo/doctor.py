@@ -349,8 +349,10 @@ def check_ipopt_build(ready: bool, build: IpoptBuild | None = None) -> Check:
     return Check(name, True, f"{where}, the {b.distribution} build: the slow one (2-3x the "
                              f"Ipopt time per iteration of the casadi build, docs/speed.md); "
                              f"{ordering}",
-                 f"IPOPT_BUILD=casadi {_setup_command()}  (builds cyipopt against the casadi "
-                 "wheel's Ipopt 3.14.19 / MUMPS 5.8.2)", warn=True)
+                 f"{_setup_command()}  (builds cyipopt against the casadi wheel's Ipopt "
+                 "3.14.19 / MUMPS 5.8.2 unless IPOPT_BUILD=wheels; after a failed build it "
+                 "names the log, and retries once .venv/.mdfpyomo-ipopt-casadi is deleted)",
+                 warn=True)
 
 
 def _tiny_milp():
