@@ -1,7 +1,9 @@
 """Bad paths on the command line: one line naming the path, exit 2, before any work.
 
-Every command is run as a user runs it (a real subprocess). The checks are
-made when the command line is read, so none of these runs solves anything.
+Every case runs the command's own entry point (``mdfpyomo.cli.main``) in this
+process, and a few of them also run as a user runs them (a real subprocess: an
+interpreter start, ~0.7 s of CPU each, for the same line). The checks are made
+when the command line is read, so none of these runs solves anything.
 """
 
 import os
@@ -10,6 +12,7 @@ import sys
 
 import pytest
 
+from mdfpyomo.cli import main
 from mdfpyomo.paths import (PathError, check_distinct, check_input_file, check_output_dir,
                             check_output_file)
 
@@ -66,6 +69,13 @@ CASES = [
 ]
 
 
+def _in_process(capsys, *args):
+    """``main(args)`` in this process: (exit code, stdout, stderr)."""
+    rc = main(list(args))
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
 def _fill(text, places):
     for key in ("DIR", "FILE", "MISSING", "RUN", "OK"):
         if text == key or text.startswith(key + "/") or text.startswith(key + "."):
@@ -73,18 +83,31 @@ def _fill(text, places):
     return text
 
 
-@pytest.mark.parametrize("argv,named", CASES, ids=[" ".join(a) for a, _ in CASES])
-def test_bad_path_is_one_line_naming_it(places, argv, named):
-    r = _run(*[_fill(a, places) for a in argv])
-    assert r.returncode == 2, r.stderr
-    assert "Traceback" not in r.stderr
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1, r.stderr
+def _check_bad_path(places, named, rc, out, err):
+    assert rc == 2, err
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
     assert lines[0].startswith("mdfpyomo: error: ")
     assert _fill(named, places) in lines[0]
-    assert r.stdout == ""
+    assert out == ""
     # checked before the work: nothing was written
     assert not (places["tmp"] / "out").exists()
+
+
+@pytest.mark.parametrize("argv,named", CASES, ids=[" ".join(a) for a, _ in CASES])
+def test_bad_path_is_one_line_naming_it(places, argv, named, capsys):
+    _check_bad_path(places, named, *_in_process(capsys, *[_fill(a, places) for a in argv]))
+
+
+#: one case of each command through the installed interpreter
+SUBPROCESS = [CASES[1], CASES[13], CASES[20]]
+
+
+@pytest.mark.parametrize("argv,named", SUBPROCESS, ids=[" ".join(a) for a, _ in SUBPROCESS])
+def test_bad_path_through_a_real_subprocess(places, argv, named):
+    r = _run(*[_fill(a, places) for a in argv])
+    _check_bad_path(places, named, r.returncode, r.stdout, r.stderr)
 
 
 def test_checks_create_nothing_and_leave_no_probe(tmp_path):
@@ -125,13 +148,13 @@ def test_outputs_may_not_overwrite_inputs_or_each_other(tmp_path):
     (["simulate", "--bogus"], "--bogus"),
     ([], "COMMAND"),
 ])
-def test_bad_value_is_one_line(tmp_path, argv, needle):
+def test_bad_value_is_one_line(tmp_path, argv, needle, capsys):
     out = tmp_path / ("run" if argv[:1] == ["loop"] else "x.csv")
-    r = _run(*argv, *(["--out", str(out)] if argv else []))
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("mdfpyomo: error: "), r.stderr
-    assert needle in lines[0] and "Traceback" not in r.stderr
+    rc, _, err = _in_process(capsys, *argv, *(["--out", str(out)] if argv else []))
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mdfpyomo: error: "), err
+    assert needle in lines[0] and "Traceback" not in err
     assert not out.exists()
 
 
@@ -149,12 +172,13 @@ def test_a_write_that_fails_during_the_run_is_one_line_exit_1():
     ["simulate", "--plant", "pde", "--plant-params", "BIN", "--out", "OK.csv"],
     ["fit", "BIN", "--out", "OK.json"],
 ])
-def test_a_binary_file_is_one_line_naming_it(places, argv):
+def test_a_binary_file_is_one_line_naming_it(places, argv, capsys):
     binary = places["tmp"] / "binary.toml"
     binary.write_bytes(b"\x00\xff\xfe\x00")
-    r = _run(*[str(binary) if a == "BIN" else _fill(a, places) for a in argv])
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("mdfpyomo: error: "), r.stderr
-    assert str(binary) in lines[0] and "Traceback" not in r.stderr
+    rc, _, err = _in_process(capsys, *[str(binary) if a == "BIN" else _fill(a, places)
+                                       for a in argv])
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("mdfpyomo: error: "), err
+    assert str(binary) in lines[0] and "Traceback" not in err
     assert not (places["tmp"] / "out").exists()
