@@ -361,7 +361,8 @@ def search_highs(p: Compiled, start: np.ndarray, time_limit: float, rel_gap: flo
         h.addRows(len(lo), lo, np.full(len(lo), highspy.kHighsInf), len(idx), ptr[:-1], idx, data)
 
     add(start, GRID)
-    best, best_x, bound, status, rounds = math.inf, None, -math.inf, "none", 0
+    # the start is a point too: the search never returns a worse one
+    best, best_x, bound, status, rounds = p.cost(start), start, -math.inf, "none", 0
     x_start = start
     while rounds < max_rounds:
         left = time_limit - (time.perf_counter() - t0)
@@ -414,6 +415,7 @@ def search_scip(p: Compiled, start: np.ndarray, time_limit: float, rel_gap: floa
     s.setParam("display/verblevel", 0)
     s.setParam("limits/gap", float(rel_gap))
     s.setParam("parallel/maxnthreads", 1)
+    s.setParam("timing/clocktype", 2)  # wall clock: the deadline is wall time on a shared machine
     for k, v in (options or {}).items():
         s.setParam(k, v)
     xs = []

@@ -72,6 +72,9 @@ from mdfpyomo.stiction.mip import DISJUNCTS, StickSlipConfig, inside_band, stuck
 
 log = logging.getLogger("mdfpyomo.control.miqp")
 
+#: Share of the step's time limit by which the smooth candidate's NLP must end.
+SMOOTH_SHARE = 0.4
+
 class LinearisationError(RuntimeError):
     """Newton's method found no dryer trajectory at the linearisation point."""
 
@@ -177,7 +180,7 @@ class MIQPNMPC(NMPC):
     def solve(self, state: dict, X_history: np.ndarray, positions: dict, u_prev: dict,
               disturbances: dict, estimates: dict, X_fR: float) -> MIPResult:
         """One execution; the arguments are those of :meth:`NMPC.solve`."""
-        t_start = time.perf_counter()
+        t_start = self._t_step = time.perf_counter()
         if not self._initialised:
             self.initialise(positions, disturbances, estimates)
             x = self.kept.read_primals()
@@ -280,13 +283,23 @@ class MIQPNMPC(NMPC):
 
     def _smooth_plan(self, state, X_history, positions, u_prev, disturbances, estimates,
                      X_fR) -> NMPCResult:
-        """Problem (17) with the direct link on this controller's own kept NLP."""
+        """Problem (17) with the direct link on this controller's own kept NLP, within
+        ``SMOOTH_SHARE`` of the step's time limit (Ipopt's ``max_wall_time``: on a
+        loaded machine its wall time ran to 7 s at a set-point step)."""
         keep = self._last_plan
+        opts = self.kept.options
+        before = opts.get("max_wall_time")
+        wall = SMOOTH_SHARE * self.mip.time_limit - (time.perf_counter() - self._t_step)
+        opts["max_wall_time"] = max(0.05, min(wall, before) if before is not None else wall)
         try:
             return NMPC.solve(self, state, X_history, positions, u_prev, disturbances,
                               estimates, X_fR)
         finally:
             self._last_plan = keep  # the MIQP's fallback plan, not (17)'s
+            if before is None:
+                opts.pop("max_wall_time", None)
+            else:
+                opts["max_wall_time"] = before
 
     def _candidates(self, q, positions: dict, smooth: NMPCResult, u_prev: dict) -> Outcome:
         """The candidates of :mod:`~mdfpyomo.control.mip_candidates`, each solved as the
@@ -395,8 +408,11 @@ class MIQPNMPC(NMPC):
         A move-blocked search's point is another problem's: its commands are
         played through model (1) and re-solved as the MIQP with that pattern
         (a QP), which the full search's point gets too (it can only improve).
-        The solver's point is applied if its objective is at most the best
-        candidate's.
+        A blocked search decides the first N moves only: its point is also
+        tried with the later moves' commands of its start (the best
+        candidate's), and the better of the two re-solved plans is the
+        solver's.  The solver's point is applied if its objective is at most
+        the best candidate's.
 
         Returns
         -------
@@ -423,11 +439,25 @@ class MIQPNMPC(NMPC):
                 status, out = f"error: {type(exc).__name__}", None
         solver_obj, x = math.nan, None
         if out is not None and out["x"] is not None:
-            comp.load(out["x"])
-            plan = np.array([[(q.u[i, k] if k < H_c else q.u_s[i]).value for i in FLAPS]
-                             for k in range(H_c + 1)], dtype=float)
-            pattern = play(plan, [positions[i] for i in FLAPS], self.stick)
-            solver_obj, x = solve_qp(comp, _indicators(pattern), self.candidate_s)
+            pos = [positions[i] for i in FLAPS]
+            found = _plan(q, comp, out["x"])
+            # the search decides the first n_bin moves; the later ones come from
+            # its direct-link plan, or from the start's (the best candidate's)
+            # commands, whichever plays better through model (1)
+            plans = [found]
+            if n_bin < H_c + 1:
+                hybrid = _plan(q, comp, start)
+                hybrid[:n_bin] = found[:n_bin]
+                plans.append(hybrid)
+            for plan in plans:
+                budget = (self.mip.time_limit - (time.perf_counter() - t_start)
+                          - 0.5 * self.mip.reserve_s)
+                if budget < 0.02:
+                    break
+                obj, xp = solve_qp(comp, _indicators(play(plan, pos, self.stick)),
+                                   min(self.candidate_s, budget))
+                if xp is not None and not obj >= solver_obj:
+                    solver_obj, x = obj, xp
             if x is None and n_bin >= H_c + 1:
                 solver_obj, x = out["objective"], out["x"]
         bound = out["bound"] if out is not None and n_bin >= H_c + 1 else -math.inf
@@ -579,6 +609,14 @@ def _within(component, block) -> bool:
 _STATUS = {"Optimal": "convergenceCriteriaSatisfied", "optimal": "convergenceCriteriaSatisfied",
            "gaplimit": "convergenceCriteriaSatisfied", "Time limit reached": "maxTimeLimit",
            "timelimit": "maxTimeLimit"}
+
+
+def _plan(q, comp, x) -> np.ndarray:
+    """The commands (H_c + 1, 2), u_s last, of the point ``x`` of ``comp``, %."""
+    comp.load(x)
+    H_c = q.structure[0]
+    return np.array([[(q.u[i, k] if k < H_c else q.u_s[i]).value for i in FLAPS]
+                     for k in range(H_c + 1)], dtype=float)
 
 
 def _indicators(pattern: Pattern) -> dict:
