@@ -125,7 +125,7 @@ class LiveRun:
         self.estimates = None
         self.transition = False       # the next AUTO sample starts bumplessly
         self.need_start = False       # the last start failed: start at the next sample
-        self.first_solve = True       # the NMPC's first solve has no deadline
+        self.first_solve = True       # the first sample warms the NMPC up (_warm_up)
         self.mode = "?"               # the last mode read
         self.reinit = False           # the next AUTO sample restarts the NMPC (after MAN, a restart)
         self.pending = None           # row j - 1, waiting for the inputs of its sample
@@ -268,6 +268,10 @@ class LiveRun:
                     self.need_start = True  # try the start again at the next sample
                     self.transition = self.reinit = True
                     return True
+                if self.first_solve:
+                    self._warm_up(outputs, held, read_back)
+                    self.last_sample = s.values.get("sample")
+                    return False
                 if restart:
                     self.counts["restarts"] += 1
                     kind = "restart"
@@ -291,11 +295,7 @@ class LiveRun:
             if mode == "AUTO" and X_fR is not None:
                 if self.transition:
                     self._bumpless(read_back)
-                # the first solve after a start builds the NMPC's warm start (a steady
-                # state): it gets the time it needs, the DCS holds the flaps meanwhile
-                first, self.first_solve = self.first_solve, False
-                r_m, r, cmd = self.ctrl.step(self.j, outputs, X_fR,
-                                             deadline=None if first else deadline)
+                r_m, r, cmd = self.ctrl.step(self.j, outputs, X_fR, deadline=deadline)
                 command, why = self.guard(cmd, read_back)
                 late = not r.success and (time.perf_counter() >= deadline - 0.01
                                           or "time" in r.stats.message.lower())
@@ -343,6 +343,22 @@ class LiveRun:
         row["sample_wall_s"] = time.perf_counter() - t0
         self.pending = row
         return True
+
+    def _warm_up(self, outputs: dict, held: dict, read_back: dict) -> None:
+        """The first solve, on the first sample, sent nowhere: it builds the NMPC's warm
+        start (a steady state and ~20 Ipopt iterations, often longer than a sample at
+        accelerated time).  The run proper starts at the next sample, with the heartbeat,
+        so that its first command reaches the plant in the sample it was computed for."""
+        ctrl = self.ctrl
+        if held.get("X_fR") is not None:
+            ctrl.step(self.j, outputs, held["X_fR"])
+        ctrl.u_prev = dict(read_back)
+        link = getattr(ctrl.nmpc, "link", None)
+        if getattr(link, "state", None) is not None:
+            link.state = None  # nothing was sent: the link's memory starts at rest
+        for w in (ctrl.windup or {}).values():  # the external windup (18): nothing sent either
+            w.reset()
+        self.first_solve = False
 
     def _bumpless(self, read_back: dict) -> None:
         """Start the NMPC from the commands in effect and the last estimates.
