@@ -3,6 +3,7 @@ model, its plant, the PI baselines and the wear measures."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -137,12 +138,17 @@ def test_wear_on_a_hand_computed_series():
     assert w == {"travel": pytest.approx(8.0), "reversals": 2, "moves": 4}
 
 
+#: A faster loop for the closed-loop tests: 60-sample set-point windows.
+FAST = dataclasses.replace(FOPDT, T=20.0, delay=1)
+
+
 @pytest.fixture(scope="module")
 def fopdt_runs():
-    from mdfpyomo.loop.identified_loop import run_identified_loop
+    from mdfpyomo.loop.identified_loop import run_identified_loop, window_samples
 
-    lm = FOPDT
-    return {m: run_identified_loop(lm, m, seed=1, duration=900.0)
+    assert window_samples(FAST) == 60
+    # the first window at the log's set point, the second after a step up
+    return {m: run_identified_loop(FAST, m, seed=1, duration=1200.0)
             for m in ("perfect", "nocomp", "pi", "mpc-windup")}
 
 
@@ -150,7 +156,7 @@ def test_every_method_completes_on_a_loop_and_perfect_is_offset_free(fopdt_runs)
     for m, r in fopdt_runs.items():
         assert r.metrics["solver_failures"] == 0 and r.metrics["mhe_failures"] == 0, m
     offs = fopdt_runs["perfect"].metrics["window_offset_PV"]
-    assert max(offs) < 2 * FOPDT.noise
+    assert len(offs) == 2 and max(offs) < 2 * FAST.noise
     assert fopdt_runs["perfect"].metrics["cpu_nmpc_median_s"] < 0.2
 
 
