@@ -1,4 +1,9 @@
-"""The ``mdfpyomo`` command run as a user runs it (a real subprocess)."""
+"""The ``mdfpyomo`` command run as a user runs it (a real subprocess).
+
+The one-line errors of bad options are checked through ``mdfpyomo.cli.main`` in
+this process (an interpreter start costs ~0.7 s of CPU), one of each kind also
+through a real subprocess.
+"""
 
 import subprocess
 import sys
@@ -51,11 +56,18 @@ def test_noise_is_seeded(tmp_path):
     ("K_f=-2", "'K_f'"),
     ("gamma1", "NAME=VALUE"),
 ])
-def test_bad_set_is_one_line_exit_2(tmp_path, bad, needle):
-    r = _run("simulate", "--duration", "60", "--set", bad, "--out", str(tmp_path / "x.csv"))
-    assert r.returncode == 2
-    lines = r.stderr.strip().splitlines()
-    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr
+def test_bad_set_is_one_line_exit_2(tmp_path, bad, needle, capsys):
+    from mdfpyomo.cli import main
+
+    argv = ["simulate", "--duration", "60", "--set", bad, "--out", str(tmp_path / "x.csv")]
+    rc = main(argv)
+    err = capsys.readouterr().err
+    if bad == "K_x=3":   # and once as a user runs it
+        r = _run(*argv)
+        assert (r.returncode, r.stderr) == (rc, err)
+    assert rc == 2
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in err
 
 
 def test_bad_inputs_file_is_one_line(tmp_path):
@@ -105,10 +117,17 @@ def test_quiet_prints_nothing_and_out_creates_missing_folders(tmp_path):
     (("--spike-size", "inf"), "argument --spike-size: 'inf' is not a finite number"),
     (("--drift-rate", "0"), "--drift-rate must be positive"),
 ])
-def test_loop_fault_options_are_one_line_errors_before_any_work(tmp_path, args, says):
+def test_loop_fault_options_are_one_line_errors_before_any_work(tmp_path, args, says, capsys):
+    from mdfpyomo.cli import main
+
     out = tmp_path / "run"
-    r = _run("loop", "--duration", "20", "--quiet", *args, "--out", str(out))
-    assert r.returncode == 2
-    assert r.stderr.startswith("mdfpyomo: error: ") and says in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1
+    argv = ["loop", "--duration", "20", "--quiet", *args, "--out", str(out)]
+    rc = main(argv)
+    err = capsys.readouterr().err
+    if args[0] == "--fault":   # and once as a user runs it
+        r = _run(*argv)
+        assert (r.returncode, r.stderr) == (rc, err)
+    assert rc == 2
+    assert err.startswith("mdfpyomo: error: ") and says in err
+    assert len(err.strip().splitlines()) == 1
     assert not out.exists() or not any(out.iterdir())  # nothing written
