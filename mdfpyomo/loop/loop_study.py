@@ -36,7 +36,7 @@ def _run(task) -> dict:
     """One run (a task of the study): read back if done, else run and write."""
     from mdfpyomo.loop.identified_loop import loop_config, run_identified_loop, write_model_run
     from mdfpyomo.process.loop_model import read_loop_model
-    from mdfpyomo.stiction.settings import load_compensation
+    from mdfpyomo.stiction.settings import PROCESS_COMPENSATION_TOML, load_compensation
 
     model_path, method, seed, duration, comp_settings, folder = task
     run = {"model": str(model_path), "method": method, "seed": seed, "duration": duration,
@@ -47,7 +47,8 @@ def _run(task) -> dict:
         if doc.get("run") == json.loads(json.dumps(run)):
             return {"task": task, "metrics": doc, "reused": True}
     lm = read_loop_model(model_path)
-    cfg = loop_config(lm, method, compensation=load_compensation(None, comp_settings))
+    cfg = loop_config(lm, method,
+                      compensation=load_compensation(PROCESS_COMPENSATION_TOML, comp_settings))
     res = run_identified_loop(lm, method, seed=seed, duration=duration, cfg=cfg)
     write_model_run(res, folder, title=f"{lm.name}: {method}, seed {seed}", run=run)
     doc = json.loads(done.read_text())

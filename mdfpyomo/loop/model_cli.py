@@ -46,7 +46,7 @@ def run_model(args) -> int:
 
 
 def _compensation_settings(args):
-    from mdfpyomo.stiction.settings import load_compensation
+    from mdfpyomo.stiction.settings import PROCESS_COMPENSATION_TOML, load_compensation
 
     settings = {}
     for text in args.set:
@@ -54,7 +54,7 @@ def _compensation_settings(args):
         if name.strip() == "f_s":
             raise PathError("--set f_s: with --model the band is the loop file's [valve] f_s")
         settings[name.strip()] = value.strip()
-    return load_compensation(args.compensation, settings)
+    return load_compensation(args.compensation or PROCESS_COMPENSATION_TOML, settings)
 
 
 def run_loops_study(args) -> int:

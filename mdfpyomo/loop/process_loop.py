@@ -44,7 +44,8 @@ from mdfpyomo.estimation.process_mhe import ProcessMHE, ProcessMHEConfig
 from mdfpyomo.loop.methods import BASELINE_METHODS
 from mdfpyomo.loop.metrics import ise, wear
 from mdfpyomo.process.interface import ProcessModel
-from mdfpyomo.stiction.settings import CompensationConfig, scaled_to_band
+from mdfpyomo.stiction.settings import (PROCESS_COMPENSATION_TOML, CompensationConfig,
+                                        load_compensation, scaled_to_band)
 from mdfpyomo.stiction.windup import ExternalWindup
 
 log = logging.getLogger("mdfpyomo.loop")
@@ -66,7 +67,8 @@ class ModelLoopConfig:
     ----------
     method : one of :data:`MODEL_METHODS`.
     nmpc, mhe : the controller's and estimator's options.
-    compensation : the compensation settings, for the dryer's band (scaled to the model's).
+    compensation : the compensation settings, for the dryer's band (scaled to the model's);
+        by default those of ``data/parameters/compensation_process.toml``.
     tanh_tau : the sharpness of (3) for ``tanh-model``, for the dryer's band, 1/%.
     knocker_h : samples between the knocker's pulses.
     knocker_a : the knocker's pulse in units of the band f_s.
@@ -78,7 +80,8 @@ class ModelLoopConfig:
     method: str = "nocomp"
     nmpc: ProcessNMPCConfig = ProcessNMPCConfig()
     mhe: ProcessMHEConfig = ProcessMHEConfig()
-    compensation: CompensationConfig = field(default_factory=CompensationConfig)
+    compensation: CompensationConfig = field(default_factory=lambda: load_compensation(
+        PROCESS_COMPENSATION_TOML))
     tanh_tau: float = 20.0
     knocker_h: int = 3
     knocker_a: float = 1.0

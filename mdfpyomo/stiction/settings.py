@@ -19,6 +19,8 @@ from mdfpyomo.stiction.deadband import ORIGINS, DeadbandConfig
 from mdfpyomo.stiction.windup import WindupConfig
 
 COMPENSATION_TOML = DATA_DIR / "parameters" / "compensation.toml"
+#: The settings on a process model other than the dryer (docs/own-process.md).
+PROCESS_COMPENSATION_TOML = DATA_DIR / "parameters" / "compensation_process.toml"
 
 #: name -> (group, admissible range as (lo, hi, lo_open), or the admissible words).
 _RANGES = {
