@@ -91,15 +91,7 @@ def plot_closed_loop(ts, path: str | Path, title: str = "", events=()) -> None:
     lines2 = ax2.get_legend_handles_labels()
     ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], fontsize=7, ncol=3, loc="upper left")
     ax.set_xlabel("t [s]")
-    for a in axes:
-        a.grid(alpha=0.3)
-        for ev in events:
-            a.axvline(ev, color="0.5", ls=":", lw=0.8)
-    if title:
-        axes[0].set_title(title)
-    fig.tight_layout()
-    save_figure(fig, path, dpi=100)
-    plt.close(fig)
+    _finish(fig, axes, path, title, events)
 
 
 def plot_model_loop(ts, path: str | Path, title: str = "", events=()) -> None:
@@ -125,6 +117,11 @@ def plot_model_loop(ts, path: str | Path, title: str = "", events=()) -> None:
         ax.set_ylabel(i)
         ax.legend(fontsize=7, ncol=2, loc="upper left")
     axes[-1].set_xlabel("t [s]")
+    _finish(fig, axes, path, title, events)
+
+
+def _finish(fig, axes, path, title: str, events) -> None:
+    """Grid, the scenario's events as dotted lines, the title; write the PNG and close."""
     for a in axes:
         a.grid(alpha=0.3)
         for ev in events:

@@ -20,7 +20,6 @@ import math
 import time
 from dataclasses import dataclass
 
-import numpy as np
 import pyomo.environ as pyo
 from pyomo.common.collections import ComponentMap
 
@@ -125,22 +124,4 @@ class ProcessMIPNMPC(ProcessNMPC):
         stats = SolveStats(success=found, status=0 if found else -1, message=status,
                            iterations=0, wall_s=wall, ipopt_s=wall,
                            objective=incumbent if found else math.nan)
-        if found:
-            plan = np.array([[m.u[i, k].value for i in self.names] for k in m.moves])
-            self._last_plan = plan
-            decision = {i: float(plan[0, j]) for j, i in enumerate(self.names)}
-            return ProcessNMPCResult(
-                u=dict(decision), decision=decision, plan=plan, stats=stats, success=True,
-                u_s={i: float(m.ss.component(i)[POINT].value) for i in self.names},
-                y_s={c.name: float(pyo.value(m.ss.component(c.name)[POINT]))
-                     for c in self.model.controlled})
-        if self._last_plan is not None and len(self._last_plan) > 1:
-            self._last_plan = np.vstack([self._last_plan[1:], self._last_plan[-1:]])
-            move = self._last_plan[0]
-        else:
-            move = np.array([u_prev[i] for i in self.names])
-        decision = {i: float(move[j]) for j, i in enumerate(self.names)}
-        nan = float("nan")
-        return ProcessNMPCResult(u=dict(decision), decision=decision, plan=self._last_plan,
-                                 stats=stats, success=False, u_s={i: nan for i in self.names},
-                                 y_s={c.name: nan for c in self.model.controlled})
+        return self._result(stats, u_prev, dict)

@@ -326,17 +326,23 @@ class ProcessNMPC:
         put("par", [parameters[q.name] for q in self.model.parameters])
         self.link.load(x, positions, u_prev)
         stats = self.kept.solve(x)
+        if not stats.success:
+            self.kept.forget_duals()
+        return self._result(stats, u_prev, self.link.send)
+
+    def _result(self, stats: SolveStats, u_prev: dict, send) -> ProcessNMPCResult:
+        """The solved plan's first move, or after a failure the previous plan's next move
+        (or the last move held); ``send`` turns the decision into the command."""
         m = self.m
         if stats.success:
             plan = np.array([[m.u[i, k].value for i in self.names] for k in m.moves])
             self._last_plan = plan
             decision = {i: float(plan[0, j]) for j, i in enumerate(self.names)}
             return ProcessNMPCResult(
-                u=self.link.send(decision), decision=decision, plan=plan, stats=stats,
+                u=send(decision), decision=decision, plan=plan, stats=stats,
                 success=True, u_s={i: float(m.ss.component(i)[POINT].value) for i in self.names},
                 y_s={c.name: float(pyo.value(m.ss.component(c.name)[POINT]))
                      for c in self.model.controlled})
-        self.kept.forget_duals()
         if self._last_plan is not None and len(self._last_plan) > 1:
             self._last_plan = np.vstack([self._last_plan[1:], self._last_plan[-1:]])
             move = self._last_plan[0]
@@ -344,7 +350,7 @@ class ProcessNMPC:
             move = np.array([u_prev[i] for i in self.names])
         decision = {i: float(move[j]) for j, i in enumerate(self.names)}
         nan = float("nan")
-        return ProcessNMPCResult(u=self.link.send(decision), decision=decision,
+        return ProcessNMPCResult(u=send(decision), decision=decision,
                                  plan=self._last_plan, stats=stats, success=False,
                                  u_s={i: nan for i in self.names},
                                  y_s={c.name: nan for c in self.model.controlled})
