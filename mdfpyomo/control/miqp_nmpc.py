@@ -73,7 +73,7 @@ from mdfpyomo.stiction.mip import DISJUNCTS, StickSlipConfig, inside_band, stuck
 log = logging.getLogger("mdfpyomo.control.miqp")
 
 #: Share of the step's time limit by which the smooth candidate's NLP must end.
-SMOOTH_SHARE = 0.4
+SMOOTH_SHARE = 0.55
 
 class LinearisationError(RuntimeError):
     """Newton's method found no dryer trajectory at the linearisation point."""
