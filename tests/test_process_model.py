@@ -233,3 +233,13 @@ def test_study_loops_is_the_same_serially_and_on_dask(tmp_path):
     # a rerun reads the finished runs back
     s = run_loops_study(files, tmp_path / "serial", workers=0, **kw)
     assert s["reused"] == 4
+
+
+def test_study_loops_names_two_logs_of_one_valve_apart(tmp_path):
+    from mdfpyomo.loop.loop_study import unique_names
+
+    a, b, c = tmp_path / "a.toml", tmp_path / "b.toml", tmp_path / "c.toml"
+    write_loop_model(FOPDT, a)
+    write_loop_model(FOPDT, b)
+    write_loop_model(LEVEL, c)
+    assert unique_names([a, b, c]) == {str(a): "fic-a", str(b): "fic-b", str(c): "lic"}

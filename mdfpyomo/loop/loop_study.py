@@ -77,7 +77,7 @@ def run_loops_study(models, out, methods=DEFAULT_METHODS, seeds: int = 1,
         settings = {k: str(v) for k, v in settings.items()}
     else:
         settings = dict(compensation or {})
-    names = {str(p): read_loop_model(p).name for p in models}
+    names = unique_names(models)
     tasks = [(str(p), m, s, duration, settings,
               str(out / _safe(names[str(p)]) / f"{m}_seed{s}"))
              for p in models for m in methods for s in range(seeds)]
@@ -119,6 +119,16 @@ def run_loops_study(models, out, methods=DEFAULT_METHODS, seeds: int = 1,
                "methods": list(methods), "seeds": seeds, "models": [str(p) for p in models]}
     write_text(out / "study.json", json.dumps(summary, indent=1) + "\n")
     return summary
+
+
+def unique_names(models) -> dict:
+    """path -> the loop's name, with the file's stem added where two loops share a name
+    (several logs of one valve)."""
+    from mdfpyomo.process.loop_model import read_loop_model
+
+    names = {str(p): read_loop_model(p).name for p in models}
+    counts = {n: list(names.values()).count(n) for n in names.values()}
+    return {p: (n if counts[n] == 1 else f"{n}-{Path(p).stem}") for p, n in names.items()}
 
 
 def _gap(table: pd.DataFrame, r) -> float:
