@@ -143,6 +143,9 @@ def test_no_warning_and_hac_near_hessian_on_a_model_log(broken_fit):
     assert 0.8 < d["ratio"] < 1.2 and abs(d["lag1"]) < 0.2
 
 
+# 17-24 s of CPU (a fit and three bootstraps of two refits each): slow; by default the
+# draws' reproducibility by seed is test_block_weights_are_reproducible_and_keep_blocks
+@pytest.mark.slow
 def test_bootstrap_is_reproducible_by_seed():
     from mdfpyomo.estimation.bootstrap import run_bootstrap
     from mdfpyomo.estimation.fit import initial_guess
