@@ -78,7 +78,7 @@ def add_parser(subparsers) -> None:
                    help="write the f_s found into FILE's [stiction] table (created if "
                         "missing; its other values kept); needs one identified loop")
     p.add_argument("--threshold", type=number, default=None, metavar="SCORE",
-                   help="score above which a self-regulating loop is sticky (default 5)")
+                   help="score above which a self-regulating loop is sticky (default 6)")
     p.add_argument("--threshold-integrating", type=number, default=None, metavar="SCORE",
                    help="that of an integrating (level) loop (default 10)")
     p.add_argument("--process", choices=("auto", "fopdt", "integrating"), default="auto",

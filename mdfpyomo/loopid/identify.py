@@ -69,7 +69,7 @@ from mdfpyomo.loopid.model import disturbance_basis, oscillation_frequency, resp
 from mdfpyomo.loopid.reader import LoopLog
 
 #: Default detection threshold of the score for a self-regulating process (docs/stiction-id.md).
-THRESHOLD = 5.0
+THRESHOLD = 6.0
 #: That of an integrating process: its stiction-free scores run higher (the fit with
 #: stiction explains part of an integrated load disturbance; docs/stiction-id.md).
 THRESHOLD_INTEGRATING = 10.0
