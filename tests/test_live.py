@@ -297,7 +297,10 @@ def rest_flaps():
     return f"{a_c0!r},{a_f0!r}"
 
 
-SPEED = 2.5  # a sample every 2 s: the loaded 2-core machine keeps up with NMPC + MHE
+# a sample every 2.5 s: the NMPC's solve at the set-point step (18 Ipopt iterations) took
+# 1.5-3.2 s on the 2-core machine loaded by other jobs; at speed 2.5 (1.6 s for both solves)
+# it ran late once under load 10-13 and the shifted plan cost 12 % of ISE
+SPEED = 2.0
 
 
 @pytest.mark.slow
@@ -324,7 +327,7 @@ def test_the_step_test_through_opc_ua_matches_the_loop_in_process(tmp_path, pki,
     e = log["X_f_true"].to_numpy(float) - log["X_fR"].to_numpy(float)
     ise_live, ise_loop = float(np.sum(e ** 2) * 5.0), res.metrics["ISE"]
     print(f"ISE through OPC UA {ise_live:.1f}, in process {ise_loop:.1f}, "
-          f"late samples {(log['late'] == '1').sum()}")
+          f"late samples {(log['late'].astype(str) == '1').sum()}")
     assert abs(ise_live - ise_loop) <= 0.10 * ise_loop
     check_commands(pd.read_csv(tmp_path / "serve" / "commands.csv"))
     read_log(tmp_path / "run" / "log.csv")

@@ -36,7 +36,6 @@ import asyncio
 import datetime
 import logging
 import math
-import signal
 import time
 import uuid
 from dataclasses import dataclass, field
