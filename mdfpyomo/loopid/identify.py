@@ -17,9 +17,11 @@ Process (discrete, sample k, dead time d samples), output-error form:
 regressors, PV^(k) += phi_1 PV(k-1) + phi_2 PV(k-2) (an ARX part: in closed loop OP
 is a function of past PV, and without these terms a fast linear fit wins by
 using OP as a stand-in for PV's own past; measured in docs/stiction-id.md), plus
-the disturbance D(k) gamma (:mod:`mdfpyomo.loopid.model`): ``load_terms`` slow
-cosines for a load that drifts over the log, and sin/cos at PV's dominant
-frequency for an oscillation entering from outside (``oscillation``).  D is the
+the disturbance D(k) gamma (:mod:`mdfpyomo.loopid.model`): sin/cos at PV's dominant
+frequency for an oscillation entering from outside (``oscillation``, on by default)
+and ``load_terms`` slow cosines for a load that drifts over the log (0 by default:
+on the real sticky loops they explain the stuck valve's OP wander as a load;
+docs/stiction-id.md).  D is the
 same in the fits with and without stiction, so the score asks whether the valve
 explains more than "no stiction plus that disturbance".
 The residual r = PV - PV^ is taken as AR(1) noise, so the fit minimises the
@@ -45,11 +47,12 @@ interval of f_s is the profile-likelihood interval
 freedom; N the samples fitted), widened on a sticky loop by the persistence of
 the residuals' loss differences (Newey-West, :func:`hac_interval`).  With ``refine``
 the grid optimum is refined in Pyomo: ``smooth``, the smoothed model (2)-(3) as one
-NLP (:mod:`mdfpyomo.loopid.pyomo_fit`), or ``gdp`` (the default), the disjunctions of model (1) with f_s continuous as one MILP
-over a window (:mod:`mdfpyomo.loopid.gdp_fit`); either only proposes an f_s, which joins
-the profile.  On a sticky loop He's two-parameter model (f_s, f_d)
-(:mod:`mdfpyomo.stiction.two_parameter`) is fitted too and kept if its BIC,
-N ln SSE + ln N for the extra f_d, is lower (:func:`_two_parameter`).
+NLP (:mod:`mdfpyomo.loopid.pyomo_fit`), or ``gdp`` (the default), the disjunctions of
+model (1) with f_s continuous as one MILP over a window (:mod:`mdfpyomo.loopid.gdp_fit`);
+either only proposes an f_s, which joins the profile.  On a sticky loop He's
+two-parameter model (f_s, f_d) (:mod:`mdfpyomo.stiction.two_parameter`) is fitted too
+and replaces model (1) if its BIC, N ln SSE + ln N for the extra f_d, is lower
+(:func:`_two_parameter`; f_s is then He's static band).
 
 A PV that never changes while OP moves is a valve that never slipped
 (:func:`_never_moved`).
@@ -112,7 +115,8 @@ class IdentConfig:
         of the two fits with stiction, or ``linear``, that of the fits without
         (:func:`select_process`; measured in docs/stiction-id.md).
     load_terms : cosines of the slow-load basis shared by the fits with and without
-        stiction (:func:`mdfpyomo.loopid.model.disturbance_basis`; 0: none).
+        stiction (:func:`mdfpyomo.loopid.model.disturbance_basis`; 0, the default: none;
+        measured in docs/stiction-id.md).
     oscillation : add sin/cos at PV's dominant frequency to that basis (an external
         oscillation, :func:`mdfpyomo.loopid.model.oscillation_frequency`).
     two_parameter : on a loop found sticky, also fit He's (f_s, f_d) model and keep it
