@@ -289,7 +289,7 @@ def solve_qp(p: Compiled, indicators: dict | None, time_limit: float):
     return p.cost(x), x
 
 
-def _tangent_rows(p: Compiled, x: np.ndarray, scales=(0.0,)):
+def _tangent_rows(p: Compiled, x: np.ndarray, eps: float, scales=(0.0,)):
     """Tangent rows of every square at the point ``x`` (and at offsets ``scales``
     times each term's resolution): (lower bounds, CSR rows)."""
     data, idx, ptr, lo = [], [], [0], []
@@ -298,14 +298,14 @@ def _tangent_rows(p: Compiled, x: np.ndarray, scales=(0.0,)):
         for cm, cs, lam, b in zip(p.mode, p.sq, p.lam, m):
             if lam <= 0:
                 continue
-            bb = b + off * _delta(lam)
+            bb = b + off * _delta(lam, eps)
             idx += [cs, cm]
             data += [1.0, -2.0 * lam * bb]
             ptr.append(len(idx))
             lo.append(-lam * bb * bb)
         for d in p.du:
             col_s, a, b, prev = d
-            dd = _du(x, d) + off * _delta(p.w_u)
+            dd = _du(x, d) + off * _delta(p.w_u, eps)
             w = p.w_u
             # sq_du >= w (2 dd (u_a - u_b) - dd^2)
             idx += [col_s, a]
@@ -320,12 +320,9 @@ def _tangent_rows(p: Compiled, x: np.ndarray, scales=(0.0,)):
     return np.array(lo), np.array(ptr), np.array(idx), np.array(data)
 
 
-#: The absolute cost resolution of the innermost tangents (module docstring).
-RESOLUTION = {"eps": 1e-5}
-
-
-def _delta(lam: float) -> float:
-    return math.sqrt(RESOLUTION["eps"] / lam) if lam > 0 else 1.0
+def _delta(lam: float, eps: float) -> float:
+    """Spacing of the innermost tangents of lam y^2 for the cost resolution ``eps``."""
+    return math.sqrt(eps / lam) if lam > 0 else 1.0
 
 
 #: Offsets of the first tangents around the start, in units of each term's resolution.
@@ -350,14 +347,14 @@ def search_highs(p: Compiled, start: np.ndarray, time_limit: float, rel_gap: flo
     import highspy
 
     t0 = time.perf_counter()
-    RESOLUTION["eps"] = max(float(eps), 1e-12)
+    eps = max(float(eps), 1e-12)
     h = _highs()
     _pass_lp(h, p, p.col_lo, p.col_hi, p.c, integer=True)
     h.setOptionValue("mip_rel_gap", float(rel_gap))
     h.setOptionValue("mip_abs_gap", 1e-9)
 
     def add(x, scales):
-        lo, ptr, idx, data = _tangent_rows(p, x, scales)
+        lo, ptr, idx, data = _tangent_rows(p, x, eps, scales)
         h.addRows(len(lo), lo, np.full(len(lo), highspy.kHighsInf), len(idx), ptr[:-1], idx, data)
 
     add(start, GRID)

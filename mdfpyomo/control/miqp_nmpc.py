@@ -41,6 +41,13 @@ lower objective.  The solver gets what is left of the step, less
 solution the shifted previous plan is applied, else the last command is held.
 The applied plan's predicted dryer point (x + S dz) is the start of the
 next execution's Newton iterations.
+
+HiGHS and SCIP (``MATRIX_SOLVERS``) get the MIQP as matrices
+(:mod:`mdfpyomo.control.miqp_matrix`): the candidates are HiGHS QPs, the
+search HiGHS's tangent-plane MILP or SCIP's epigraph, with model (1) on the
+first ``binary_moves`` moves; the search's point is played through model (1)
+and re-solved as a QP before it is compared with the candidates
+(:meth:`MIQPNMPC._search`).
 """
 
 from __future__ import annotations
@@ -75,6 +82,7 @@ log = logging.getLogger("mdfpyomo.control.miqp")
 #: Share of the step's time limit by which the smooth candidate's NLP must end.
 SMOOTH_SHARE = 0.55
 
+
 class LinearisationError(RuntimeError):
     """Newton's method found no dryer trajectory at the linearisation point."""
 
@@ -87,7 +95,7 @@ class MIQPNMPC(NMPC):
     params, cfg, dryer_cfg : as :class:`NMPC`; the linearised NLP is
         problem (17) with the direct link, model (1) (band
         ``params.stiction.f_s``) enters the MIQP.
-    mip : solver (``gurobi`` or ``scip``), time limit and model (1) options
+    mip : solver (``gurobi``, ``scip`` or ``highs``), time limit and model (1) options
         (a :class:`~mdfpyomo.control.mip_config.MIPConfig` of the loop is
         taken as its :meth:`~mdfpyomo.control.mip_config.MIPConfig.miqp`;
         its ``formulation`` must be ``miqp``).
