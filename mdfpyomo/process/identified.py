@@ -109,6 +109,13 @@ def noise_levels(r: np.ndarray, K: float, kind: str, ts: float) -> tuple[float, 
     return noise, float(np.std(np.diff(load)) / math.sqrt(w))
 
 
+def _model1_band(res: dict) -> float:
+    """The band of model (1), the valve the controller and the loop's plant use: the
+    identification's model (1) fit where He's two-parameter model won the BIC."""
+    v = res.get("f_s_model1")
+    return float(v) if v is not None and math.isfinite(v) else float(res["f_s"])
+
+
 def loop_model_from_result(res: dict, name: str | None = None) -> LoopModel:
     """The :class:`LoopModel` of one identified loop.
 
@@ -119,8 +126,9 @@ def loop_model_from_result(res: dict, name: str | None = None) -> LoopModel:
     name : the model's name (default the loop's tag or file name).
 
     The valve positions and OP are taken in % of the OP span (the span of
-    the identification); f_s is the identified band if the loop was found
-    sticky, else 0 (a healthy valve).
+    the identification); f_s is the identified band of model (1) if the loop
+    was found sticky (its model (1) fit's where He's model won), else 0 (a
+    healthy valve).
     """
     from mdfpyomo.loopid.identify import op_span
 
@@ -149,7 +157,7 @@ def loop_model_from_result(res: dict, name: str | None = None) -> LoopModel:
     return LoopModel(
         name=name or res.get("tag") or str(res["path"]), kind=kind, K=fit["K"], T=fit["T"],
         c0=fit["c0"], u_bal=fit["u_bal"], delay=fit["delay"], sample_time=ts,
-        f_s=float(res["f_s"]) if res["sticky"] else 0.0, noise=noise, load_sigma=load,
+        f_s=_model1_band(res) if res["sticky"] else 0.0, noise=noise, load_sigma=load,
         op_lo=float(opp.min()), op_hi=float(opp.max()), pv_lo=float(pv.min()),
         pv_hi=float(pv.max()), setpoint=float(np.nanmean(sp)), op_nominal=float(opp.mean()),
         source=f"mdfpyomo stiction {res['path']} (score {res['score']:.3g}, "
