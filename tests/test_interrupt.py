@@ -148,6 +148,9 @@ def test_sigterm_during_fit_exits_143_without_a_report(tmp_path):
     assert list(out.iterdir()) == []
 
 
+# slow: 20 s of wall time at least (10 s of CPU under load); by default the signal
+# path (one line, exit 130 / 143, no partial file) is the writer test's above
+@pytest.mark.slow
 def test_sigint_20_s_into_a_loop_leaves_no_partial_file(tmp_path):
     """A loop far longer than 20 s (3600 s simulated: on an idle machine 900 s ran in
     under 20 s), interrupted at 20 s."""
