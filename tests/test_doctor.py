@@ -79,6 +79,11 @@ def test_a_solver_that_is_not_installed_is_optional_and_names_pip():
 
 def test_scheduler_is_checked_only_when_configured():
     assert check_scheduler(None).ok is None
+
+
+# slow: the client waits out its 10 s connect timeout on the closed port
+@pytest.mark.slow
+def test_an_unreachable_scheduler_fails_and_names_the_fix():
     c = check_scheduler("tcp://127.0.0.1:9")
     assert c.ok is False and not c.core and "tcp://127.0.0.1:9" in c.detail
     if util.find_spec("distributed") is None:
