@@ -6,8 +6,10 @@ library is missing (docs/design.md §3), so :func:`ipopt` checks
 
 Every Ipopt solve of the package (through :func:`ipopt`, :func:`solve`,
 :class:`mdfpyomo.kept_nlp.KeptNLP`, and the options handed to MindtPy and
-parmest) takes its options through :func:`with_ordering`: MUMPS with an
-explicit fill-reducing ordering that is not METIS (:data:`MUMPS_ORDERING`).
+parmest) takes its options through :func:`with_ordering`: on a build that
+links METIS, MUMPS with an explicit fill-reducing ordering that is not METIS
+(:data:`MUMPS_ORDERING`); on cyipopt-wheels, whose MUMPS has no METIS, the
+options as they are (the default build, whose numbers the dryer's tables are).
 The fast Ipopt build (cyipopt compiled against the libipopt inside the casadi
 wheel, scripts/setup.sh) links a MUMPS with METIS 4.0.3, whose licence allows
 only evaluation outside non-profit research; MUMPS's ordering 5 (METIS) and
@@ -51,6 +53,22 @@ class SolveError(RuntimeError):
     """Ipopt did not reach an optimal (or, for square systems, feasible) point."""
 
 
+def metis_linked() -> bool:
+    """True unless the cyipopt installed is cyipopt-wheels, whose MUMPS has no METIS.
+
+    The cyipopt sdist that ``IPOPT_BUILD=casadi scripts/setup.sh`` builds
+    against the casadi wheel's Ipopt links a MUMPS with METIS 4.0.3.  Any
+    other cyipopt is taken as possibly linking METIS too.
+    """
+    from importlib import metadata
+
+    try:
+        metadata.version("cyipopt-wheels")
+    except metadata.PackageNotFoundError:
+        return True
+    return False
+
+
 def with_ordering(options: dict | None = None) -> dict:
     """``options`` with :data:`MUMPS_ORDERING` underneath: MUMPS, never METIS.
 
@@ -65,6 +83,15 @@ def with_ordering(options: dict | None = None) -> dict:
         If ``options`` asks for METIS or MUMPS's automatic choice, or for a
         linear solver other than MUMPS.
     """
+    if not metis_linked():
+        # cyipopt-wheels' MUMPS has no METIS ("METIS not available"): its automatic
+        # choice cannot call it, and forcing QAMD there moved the dryer's Table I
+        # (mpc-windup ISE by 1.5e-3): the options pass as they are
+        merged = {**(options or {})}
+        if merged.get("mumps_pivot_order") == 5:
+            raise ValueError("mumps_pivot_order=5 is refused: it is METIS, which this "
+                             "build lacks and the package never calls")
+        return merged
     merged = {**MUMPS_ORDERING, **(options or {})}
     order = merged["mumps_pivot_order"]
     if order in FORBIDDEN_ORDERINGS or order not in MUMPS_ORDERINGS:

@@ -1,23 +1,26 @@
 #!/usr/bin/env bash
 # Sets mdfpyomo up from nothing on a Debian machine with Python >= 3.11, pip
 # and git: the Debian packages for PyNumero's ASL build, the venv with the
-# package and its test extras, PyNumero's ASL library, and the fast Ipopt:
-# cyipopt compiled against the Ipopt 3.14.19 / MUMPS 5.8.2 inside the casadi
-# wheel (docs/speed.md, "Ipopt options and builds").  Idempotent: every step
-# is skipped when its result is already there.
+# package and its test extras, PyNumero's ASL library, and the Ipopt build:
+# cyipopt-wheels by default, or with IPOPT_BUILD=casadi the fast one, cyipopt
+# compiled against the Ipopt 3.14.19 / MUMPS 5.8.2 inside the casadi wheel
+# (docs/speed.md, "Ipopt options and builds": about 1.3x faster per NMPC
+# step, but the dryer's stick-slip loops are chaotic enough that another
+# build moves Table I's mpc-windup ISE by 6e-4 to 4e-3, so it is not the
+# default).  Idempotent: every step is skipped when its result is already there.
 #
 # Environment:
 #   PYTHON       the Python that creates the venv (default python3)
 #   VENV         the venv (default .venv, relative to the repository)
-#   IPOPT_BUILD  casadi (default): build cyipopt against casadi's Ipopt, and
-#                fall back to cyipopt-wheels if that cannot be done;
-#                wheels: keep cyipopt-wheels (Ipopt 3.14.11, MUMPS 5.5.1)
+#   IPOPT_BUILD  wheels (default): cyipopt-wheels (Ipopt 3.14.11, MUMPS 5.5.1);
+#                casadi: build cyipopt against casadi's Ipopt, and fall back to
+#                cyipopt-wheels if that cannot be done
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 PYTHON=${PYTHON:-python3}
 VENV=${VENV:-.venv}
-IPOPT_BUILD=${IPOPT_BUILD:-casadi}
+IPOPT_BUILD=${IPOPT_BUILD:-wheels}
 # PyNumero's ASL build needs these; without them nothing solves
 ASL_PACKAGES="libamplsolver-dev cmake g++"
 # only the fast Ipopt build needs these (gcc comes with g++); without them

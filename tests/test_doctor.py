@@ -128,6 +128,16 @@ def test_ipopt_build_names_the_library_this_process_loads_and_the_ordering():
 
 
 def test_every_solve_gets_the_ordering_and_metis_is_refused():
+    from mdfpyomo.solver import metis_linked
+
+    if not metis_linked():
+        # cyipopt-wheels: no METIS to avoid, so MUMPS's own choice stays (the numbers
+        # of the dryer's tables); METIS itself is still refused
+        assert "mumps_pivot_order" not in ipopt().config.options
+        assert with_ordering({"mumps_pivot_order": 7}) == {"mumps_pivot_order": 7}
+        with pytest.raises(ValueError, match="refused"):
+            with_ordering({"mumps_pivot_order": 5})
+        return
     assert MUMPS_ORDERING["mumps_pivot_order"] not in (3, 4, 5, 7)
     assert ipopt().config.options["mumps_pivot_order"] == MUMPS_ORDERING["mumps_pivot_order"]
     assert with_ordering({"mumps_pivot_order": 0})["mumps_pivot_order"] == 0
