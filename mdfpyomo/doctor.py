@@ -263,7 +263,8 @@ def _probe_main() -> None:
     finally:
         os.unlink(banner_file)
     print(f"probe: status {info['status']} x {x[0]:.6f} {x[1]:.6f}")
-    print(f"probe: requested {options['mumps_pivot_order']}")
+    # 7: no ordering passed, MUMPS's automatic choice (a build without METIS)
+    print(f"probe: requested {options.get('mumps_pivot_order', 7)}")
     for line in banner:
         print(f"probe: banner {line}")
     with open("/proc/self/maps") as f:
@@ -335,23 +336,25 @@ def check_ipopt_build(ready: bool, build: IpoptBuild | None = None) -> Check:
         return Check(name, False, str(exc), _setup_command())
     used = MUMPS_ORDERINGS.get(b.used, f"ordering {b.used}")
     metis = [p for p in b.libraries if "metis" in os.path.basename(p).lower()]
-    ordering = (f"MUMPS ordering {used} (mumps_pivot_order {b.requested}, "
-                f"mdfpyomo.solver.MUMPS_ORDERING; "
+    asked = ("MUMPS's automatic choice, no METIS in this build" if b.requested == 7 else
+             f"mumps_pivot_order {b.requested}, mdfpyomo.solver.MUMPS_ORDERING")
+    ordering = (f"MUMPS ordering {used} ({asked}; "
                 + ("METIS is loaded but never used: its 4.0 licence allows evaluation and "
                    "non-profit research only" if metis else "no METIS loaded") + ")")
     where = f"Ipopt {b.ipopt}, MUMPS {b.mumps or '?'} ({b.library})"
-    if b.used in FORBIDDEN_ORDERINGS or b.used == -1:
-        return Check(name, False, f"{where}: MUMPS reports ordering {used}, not the "
-                                  f"{MUMPS_ORDERINGS[b.requested]} asked for", _setup_command())
+    if b.used in (5, -1) or (b.requested not in FORBIDDEN_ORDERINGS and b.used != b.requested):
+        return Check(name, False, f"{where}: MUMPS reports ordering {used}, asked "
+                                  f"{MUMPS_ORDERINGS.get(b.requested, b.requested)}",
+                     _setup_command())
     if b.distribution == "casadi":
         return Check(name, True, f"{where}, cyipopt built against the casadi wheel's Ipopt; "
                                  f"{ordering}")
     return Check(name, True, f"{where}, the {b.distribution} build: the slow one (2-3x the "
                              f"Ipopt time per iteration of the casadi build, docs/speed.md); "
                              f"{ordering}",
-                 f"{_setup_command()}  (builds cyipopt against the casadi wheel's Ipopt "
-                 "3.14.19 / MUMPS 5.8.2 unless IPOPT_BUILD=wheels; after a failed build it "
-                 "names the log, and retries once .venv/.mdfpyomo-ipopt-casadi is deleted)",
+                 f"IPOPT_BUILD=casadi {_setup_command()}  (builds cyipopt against the casadi "
+                 "wheel's Ipopt 3.14.19 / MUMPS 5.8.2; after a failed build it names the "
+                 "log, and retries once .venv/.mdfpyomo-ipopt-casadi is deleted)",
                  warn=True)
 
 
