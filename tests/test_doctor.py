@@ -117,8 +117,10 @@ def test_ipopt_build_names_the_library_this_process_loads_and_the_ordering():
     b = ipopt_build()
     assert b.library == _loaded_libipopt()
     assert b.ipopt == ".".join(map(str, cyipopt.IPOPT_VERSION))
-    # MUMPS's own report (INFOG(7)) of the ordering it used: the package's, not METIS
-    assert b.requested == b.used == MUMPS_ORDERING["mumps_pivot_order"]
+    # MUMPS's own report (INFOG(7)) of the ordering it used: the one asked for
+    # (none on a build without METIS: MUMPS's automatic choice, 7), never METIS
+    assert b.requested == with_ordering().get("mumps_pivot_order", 7)
+    assert b.used != 5 and (b.requested == 7 or b.used == b.requested)
     c = check_ipopt_build(True, b)
     assert c.ok is True and c.core
     assert c.warn == (b.distribution == "cyipopt-wheels")
