@@ -209,6 +209,10 @@ def compile_miqp(q) -> Compiled:
 def _highs(threads: int = 1):
     import highspy
 
+    # HiGHS keeps one thread pool per process, sized by the first run: after a
+    # Highs with more threads (Pyomo's appsi_highs, MindtPy) a run asking for one
+    # fails with kError unless the pool is reset first
+    highspy.Highs.resetGlobalScheduler(True)
     h = highspy.Highs()
     h.setOptionValue("output_flag", False)
     h.setOptionValue("threads", threads)
