@@ -4,7 +4,6 @@ model, its plant, the PI baselines and the wear measures."""
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import numpy as np
 import pytest

@@ -102,6 +102,15 @@ class ProcessMHE:
         self._used = used
         self._shift = time_shift_map(self.kept, m.time, time_indexed_vars(p, m.time), dt=self.ts)
         self._sample_of = np.array([sample_index(m.time, t, self.ts) for t in m.time])
+        # the held numbers' positions, once: each update only writes them
+        p, pts = m.proc, list(m.time)
+        self._at = {("meas", o): self._ix([m.y_meas[o, j] for j in m.samples])
+                    for o in self.outputs}
+        self._at.update({("weight", o): self._ix([m.y_weight[o, j] for j in m.samples])
+                         for o in self.outputs})
+        self._at.update({("series", n): self._ix([p.component(n)[t] for t in pts])
+                         for n in model.input_names + model.measured_disturbances})
+        self._at.update({("prior", n): self._ix([m.prior[n]]) for n in self.prior_names})
         self._started = False
 
     def _ix(self, variables):
@@ -214,8 +223,8 @@ class ProcessMHE:
         self._measured_d = self._measured_d[1:] + [dict(disturbances_last or self._measured_d[-1])]
         x = self.kept.read_primals()[self._shift]
         for j, o in enumerate(self.outputs):
-            self._put(x, [m.y_meas[o, i] for i in m.samples], self._meas[:, j])
-            self._put(x, [m.y_weight[o, i] for i in m.samples], self._weights[:, j])
+            self._put(x, ("meas", o), self._meas[:, j])
+            self._put(x, ("weight", o), self._weights[:, j])
         # window sample s holds the position of sample s - d (the list's last entry
         # is the sample that just ended, the window's sample N - 1)
         L = len(self._positions)
@@ -223,15 +232,13 @@ class ProcessMHE:
             d = model.input(name).delay
             per_sample = [self._positions[max(L - N + s - d, 0)][name] if s < N
                           else self._positions[-1][name] for s in range(N + 1)]
-            self._put(x, [m.proc.component(name)[t] for t in m.time],
-                      np.asarray(per_sample)[self._sample_of])
+            self._put(x, ("series", name), np.asarray(per_sample)[self._sample_of])
         for name in model.measured_disturbances:
             per_sample = [self._measured_d[min(s, N - 1) + 1 if s < N else N][name]
                           for s in range(N + 1)]
-            self._put(x, [m.proc.component(name)[t] for t in m.time],
-                      np.asarray(per_sample)[self._sample_of])
+            self._put(x, ("series", name), np.asarray(per_sample)[self._sample_of])
         for n, v in self._priors.items():
-            self._put(x, [m.prior[n]], [v])
+            self._put(x, ("prior", n), [v])
         stats = self.kept.solve(x)
         p, t_end = m.proc, m.time.last()
         t1 = self._pts[1]
@@ -254,6 +261,7 @@ class ProcessMHE:
             outputs={o: float(pyo.value(p.component(o)[t_end])) for o in self.outputs},
             stats=stats, success=stats.success)
 
-    def _put(self, x, variables, values) -> None:
-        pos, mask = self._ix(variables)
+    def _put(self, x, key, values) -> None:
+        """Write ``values`` into ``x`` at the held numbers of ``key`` that are in the NLP."""
+        pos, mask = self._at[key]
         x[pos] = np.asarray(values, dtype=float)[mask]

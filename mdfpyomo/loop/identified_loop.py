@@ -32,10 +32,6 @@ from mdfpyomo.loop.process_loop import (PI_METHODS, ModelLoopConfig, ModelLoopRe
 from mdfpyomo.plant.loop_plant import LoopPlant, LoopPlantConfig
 from mdfpyomo.process.loop_model import LoopModel, loop_process
 
-#: Files ``loop --model`` writes into its --out folder.
-RUN_FILES = ("timeseries.csv", "metrics.json", "figure.png")
-
-
 def window_samples(lm: LoopModel) -> int:
     """The length of one set-point window, samples (module docstring)."""
     theta = lm.delay * lm.sample_time
@@ -86,10 +82,9 @@ def run_identified_loop(lm: LoopModel, method: str, seed: int = 0,
     process = loop_process(lm)
     valve0 = min(max(lm.valve_for(lm.setpoint), 5.0), 95.0)
     plant = LoopPlant(lm, LoopPlantConfig(sticky=method != "perfect", seed=seed), valve0)
-    res = run_model_loop(process, plant, setpoints, duration or dur, cfg,
-                         pi=pi_tuning(lm) if method in PI_METHODS else None)
-    res.metrics["pi"] = (lambda p: {"Kc": p.Kc, "Ti": p.Ti, "source": p.source})(
-        pi_tuning(lm)) if method in PI_METHODS else {}
+    pi = pi_tuning(lm) if method in PI_METHODS else None
+    res = run_model_loop(process, plant, setpoints, duration or dur, cfg, pi=pi)
+    res.metrics["pi"] = {"Kc": pi.Kc, "Ti": pi.Ti, "source": pi.source} if pi else {}
     return res
 
 

@@ -34,7 +34,7 @@ import logging
 import math
 import sys
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
@@ -298,8 +298,3 @@ def process_metrics(ts: pd.DataFrame, model: ProcessModel, events: list, deadlin
                solver_failures=int(np.sum(~ts["nmpc_ok"].astype(bool))),
                mhe_failures=int(np.sum(~ts["mhe_ok"].astype(bool))))
     return out
-
-
-def with_method(cfg: ModelLoopConfig, method: str) -> ModelLoopConfig:
-    """``cfg`` with another method."""
-    return replace(cfg, method=method)
