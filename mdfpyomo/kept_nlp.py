@@ -12,6 +12,17 @@ of the previous solve (dual warm start), and runs Ipopt on a fresh
 the Jacobian and Hessian structures are kept, no NL file or AMPL evaluator
 is rebuilt).
 
+Two evaluators, one cyipopt problem.  By default (``evaluator="auto"``) the
+NLP's functions and derivatives are CasADi's, translated once from the Pyomo
+expressions (:mod:`mdfpyomo.casadi_nlp`): Ipopt then sees only the free
+variables, and the held numbers are CasADi parameters, not derivative
+columns.  Where casadi is not installed or an expression has no CasADi
+counterpart, PyNumero's AMPL library evaluates the PyomoNLP, held numbers
+included as fixed primals; :attr:`KeptNLP.evaluator` says which runs and
+:attr:`KeptNLP.evaluator_note` why.  The environment variable
+``MDFPYOMO_NLP_EVALUATOR`` (``auto``, ``casadi``, ``pynumero``) sets the
+default, for measurements.
+
 Timing of every solve is recorded in :class:`SolveStats`: the wall time of
 the whole call, the time inside Ipopt (including the function evaluations
 it asks for), the iterations, and so the Pyomo-side overhead (reading the
@@ -20,6 +31,7 @@ start point from Pyomo and loading the solution back).
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -32,6 +44,9 @@ from pyomo.contrib.pynumero.interfaces.pyomo_nlp import PyomoNLP
 
 from mdfpyomo.solver import ipopt as _check_solver
 from mdfpyomo.solver import with_ordering
+
+#: The evaluators :class:`KeptNLP` takes: ``auto`` is CasADi where it can, else PyNumero.
+EVALUATORS = ("auto", "casadi", "pynumero")
 
 #: Ipopt status messages counted as success.
 _SUCCESS = (0, 1)  # Solve_Succeeded, Solved_To_Acceptable_Level
@@ -134,6 +149,61 @@ class _Callbacks:
         return True
 
 
+class _CasadiCallbacks:
+    """The callbacks cyipopt calls, on CasADi's Functions of the free variables.
+
+    The same interface as :class:`_Callbacks`; the held numbers are set
+    once per solve (:meth:`CasadiEvaluator.set_parameters`).  CasADi's
+    evaluations return NaN instead of raising; Ipopt treats a non-finite
+    value as an evaluation error and cuts the step back, as it does with
+    the AMPL library's errors.
+    """
+
+    def __init__(self, evaluator):
+        self.ev = evaluator
+        self.eval_s = 0.0
+        self.iterations = 0
+
+    def _timed(self, fn, *args):
+        t = time.perf_counter()
+        try:
+            return fn(*args)
+        finally:
+            self.eval_s += time.perf_counter() - t
+
+    def objective(self, x):
+        return self._timed(self.ev.objective, x)
+
+    def gradient(self, x):
+        return self._timed(self.ev.gradient, x)
+
+    def constraints(self, x):
+        return self._timed(self.ev.constraints, x)
+
+    def jacobianstructure(self):
+        return self.ev.jac_rows, self.ev.jac_cols
+
+    def jacobian(self, x):
+        return self._timed(self.ev.jacobian, x)
+
+    def hessianstructure(self):
+        return self.ev.hess_rows, self.ev.hess_cols
+
+    def hessian(self, x, y, obj_factor):
+        return self._timed(self.ev.hessian, x, y, obj_factor)
+
+    def intermediate(self, alg_mod, iter_count, *args):
+        self.iterations = iter_count
+        return True
+
+
+def _default_evaluator() -> str:
+    name = os.environ.get("MDFPYOMO_NLP_EVALUATOR", "auto")
+    if name not in EVALUATORS:
+        raise ValueError(f"MDFPYOMO_NLP_EVALUATOR={name!r}: use one of {', '.join(EVALUATORS)}")
+    return name
+
+
 class KeptNLP:
     """A Pyomo model compiled once into a PyomoNLP and re-solved many times.
 
@@ -145,9 +215,20 @@ class KeptNLP:
     options : Ipopt options; :func:`mdfpyomo.solver.with_ordering` adds the
         package's MUMPS ordering (never METIS) and refuses a METIS one, here
         and at every solve (``options`` may be edited between solves).
+    evaluator : ``auto`` (CasADi where it can, else PyNumero), ``casadi``
+        (raise if it cannot) or ``pynumero``; default from the environment
+        variable ``MDFPYOMO_NLP_EVALUATOR``, else ``auto``.
+
+    Attributes
+    ----------
+    nlp : the PyomoNLP (its variable and constraint order is the primal
+        and constraint order everywhere, whichever evaluator runs).
+    evaluator : ``casadi`` or ``pynumero``, the one that runs.
+    evaluator_note : why PyNumero runs where CasADi was possible ("" else).
     """
 
-    def __init__(self, model, parameters, options: dict | None = None):
+    def __init__(self, model, parameters, options: dict | None = None,
+                 evaluator: str | None = None):
         _check_solver()
         self.model = model
         self.parameters = list(parameters)
@@ -160,17 +241,37 @@ class KeptNLP:
         self._ub = self.nlp.primals_ub().copy()
         self._gl = self.nlp.constraints_lb().copy()
         self._gu = self.nlp.constraints_ub().copy()
-        self._cb = _Callbacks(self.nlp)
         self.options = with_ordering(options)
         self._duals = None  # (mult_g, zl, zu) of the last successful solve
+        evaluator = _default_evaluator() if evaluator is None else evaluator
+        if evaluator not in EVALUATORS:
+            raise ValueError(f"evaluator={evaluator!r}: use one of {', '.join(EVALUATORS)}")
+        self.evaluator, self.evaluator_note = "pynumero", ""
+        self._casadi = None
+        if evaluator != "pynumero":
+            self._casadi, self.evaluator_note = _try_casadi(self.nlp, self._param_idx,
+                                                            strict=evaluator == "casadi")
+        if self._casadi is not None:
+            self.evaluator = "casadi"
+            self._cb = _CasadiCallbacks(self._casadi)
+            # Ipopt sees the free variables only; constraint bounds are Pyomo's
+            self._free = self._casadi.free_idx
+            self._gl, self._gu = self._casadi.c_lb, self._casadi.c_ub
+        else:
+            self._cb = _Callbacks(self.nlp)
+            self._free = None
 
     def primal_indices(self, variables) -> np.ndarray:
         """Positions of Pyomo VarData objects in the NLP's primal vector."""
         return np.asarray(self.nlp.get_primal_indices(list(variables)), dtype=int)
 
     def read_primals(self) -> np.ndarray:
-        """The current values of the model's variables, as the NLP orders them."""
-        return np.array([v.value if v.value is not None else 0.0 for v in self.variables])
+        """The current values of the model's variables, as the NLP orders them (None: 0)."""
+        values = [v.value for v in self.variables]
+        try:
+            return np.array(values, dtype=float)
+        except TypeError:  # a Var without a value
+            return np.array([0.0 if val is None else val for val in values], dtype=float)
 
     def forget_duals(self) -> None:
         """Start the next solve without multipliers (after a failure, say)."""
@@ -192,7 +293,11 @@ class KeptNLP:
         lb[self._param_idx] = p
         ub[self._param_idx] = p
         # Ipopt insists on a start inside the bounds it was given
-        x0 = np.clip(x0, lb, ub)
+        x_full = np.clip(x0, lb, ub)
+        x0 = x_full
+        if self._free is not None:  # CasADi: the held numbers are parameters
+            self._casadi.set_parameters(x_full[self._casadi.held_idx])
+            x0, lb, ub = x_full[self._free], lb[self._free], ub[self._free]
         cb = self._cb
         cb.eval_s, cb.iterations = 0.0, 0
         problem = cyipopt.Problem(n=len(x0), m=len(self._gl), problem_obj=cb, lb=lb, ub=ub,
@@ -222,15 +327,36 @@ class KeptNLP:
         if success:
             self._duals = (info["mult_g"], info["mult_x_L"], info["mult_x_U"])
             objective = float(info["obj_val"])
+            if self._free is not None:
+                x_full[self._free] = x
+                x = x_full
             if load:
-                for v, val in zip(self.variables, x):
-                    v.set_value(float(val), skip_validation=True)
+                # tolist: Python floats, without a float() per value
+                for v, val in zip(self.variables, x.tolist()):
+                    v.set_value(val, skip_validation=True)
         else:
             self._duals = None
         problem.close()
         return SolveStats(success=success, status=status, message=str(message),
                           iterations=cb.iterations, wall_s=time.perf_counter() - t_start,
                           ipopt_s=ipopt_s, objective=objective, eval_s=cb.eval_s)
+
+
+def _try_casadi(nlp, param_idx, strict: bool):
+    """(CasadiEvaluator, "") or, where CasADi cannot evaluate this NLP, (None, why)."""
+    from mdfpyomo.casadi_nlp import CasadiEvaluator, CasadiTranslationError, casadi_available
+
+    if not casadi_available():
+        why = "casadi is not installed (the ipopt-casadi extra, scripts/setup.sh)"
+        if strict:
+            raise ImportError(why)
+        return None, why
+    try:
+        return CasadiEvaluator(nlp, param_idx), ""
+    except CasadiTranslationError as exc:
+        if strict:
+            raise
+        return None, f"CasADi cannot take this model: {exc}"
 
 
 def time_shift_map(kept: KeptNLP, time, components, dt: float = 5.0) -> np.ndarray:

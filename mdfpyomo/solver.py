@@ -19,6 +19,8 @@ called whichever build is loaded (docs/speed.md, "Ipopt options and builds").
 
 from __future__ import annotations
 
+import functools
+
 #: Options used for every solve unless the caller overrides them.
 #: ``mumps_scaling = 0``: with MUMPS's default automatic scaling the first
 #: factorisation of a collocated horizon of more than ~400 elements did not
@@ -53,12 +55,15 @@ class SolveError(RuntimeError):
     """Ipopt did not reach an optimal (or, for square systems, feasible) point."""
 
 
+@functools.lru_cache(maxsize=None)
 def metis_linked() -> bool:
     """True unless the cyipopt installed is cyipopt-wheels, whose MUMPS has no METIS.
 
     The cyipopt sdist that ``IPOPT_BUILD=casadi scripts/setup.sh`` builds
     against the casadi wheel's Ipopt links a MUMPS with METIS 4.0.3.  Any
-    other cyipopt is taken as possibly linking METIS too.
+    other cyipopt is taken as possibly linking METIS too.  Cached: the
+    metadata look-up cost 1 ms of every NMPC step, and a process keeps the
+    cyipopt it imported.
     """
     from importlib import metadata
 
