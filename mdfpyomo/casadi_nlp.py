@@ -300,3 +300,64 @@ class _Evaluation:
             self._buf.set_arg(i, memoryview(a))
         self._trigger()
         return self._out.copy()
+
+
+def agreement(nlp, evaluator: CasadiEvaluator, x: np.ndarray, y: np.ndarray,
+              obj_factor: float = 1.0) -> dict:
+    """Largest differences of CasADi's evaluations from PyNumero's at one point.
+
+    Parameters
+    ----------
+    nlp : the PyomoNLP ``evaluator`` was built from (its state is changed:
+        primals, duals, objective factor).
+    x : full primal vector (held numbers included), in the NLP's order.
+    y : constraint multipliers, in the NLP's order.
+    obj_factor : sigma of the Lagrangian Hessian.
+
+    Returns
+    -------
+    ``{"objective", "gradient", "constraints", "jacobian", "hessian"}``: the
+    largest absolute difference over the entries divided by the largest
+    magnitude of PyNumero's (constraints: c - c_l, which removes the
+    constant the NL file moves into the bounds; rows without a lower bound
+    c - c_u).
+    """
+    import scipy.sparse as sp
+
+    x = np.asarray(x, dtype=float)
+    free = evaluator.free_idx
+    nlp.set_primals(x)
+    nlp.set_duals(y)
+    nlp.set_obj_factor(obj_factor)
+    evaluator.set_parameters(x[evaluator.held_idx])
+    xf = x[free]
+
+    def rel(a, b):
+        a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+        scale = max(float(np.max(np.abs(a))) if a.size else 0.0, 1e-300)
+        return float(np.max(np.abs(a - b))) / scale if a.size else 0.0
+
+    c_pn = nlp.evaluate_constraints()
+    lo_pn, up_pn = nlp.constraints_lb(), nlp.constraints_ub()
+    has_lo = np.isfinite(lo_pn)
+    shifted_pn = np.where(has_lo, c_pn - lo_pn, c_pn - up_pn)
+    c_ca = evaluator.constraints(xf)
+    shifted_ca = np.where(has_lo, c_ca - evaluator.c_lb, c_ca - evaluator.c_ub)
+    jac_pn = nlp.evaluate_jacobian().tocsc()[:, free]
+    jac_ca = sp.csc_matrix((evaluator.jacobian(xf), (evaluator.jac_rows, evaluator.jac_cols)),
+                           shape=(evaluator.m, evaluator.n))
+    hess_pn = sp.tril(nlp.evaluate_hessian_lag().tocsc()[free][:, free])
+    hess_ca = sp.csc_matrix((evaluator.hessian(xf, y, obj_factor),
+                             (evaluator.hess_rows, evaluator.hess_cols)),
+                            shape=(evaluator.n, evaluator.n))
+
+    def rel_sparse(a, b):
+        scale = max(float(abs(a).max()) if a.nnz else 0.0, 1e-300)
+        diff = (a - b).tocoo()
+        return float(np.max(np.abs(diff.data))) / scale if diff.nnz else 0.0
+
+    return {"objective": rel([nlp.evaluate_objective()], [evaluator.objective(xf)]),
+            "gradient": rel(nlp.evaluate_grad_objective()[free], evaluator.gradient(xf)),
+            "constraints": rel(shifted_pn, shifted_ca),
+            "jacobian": rel_sparse(jac_pn, jac_ca),
+            "hessian": rel_sparse(hess_pn, hess_ca)}
