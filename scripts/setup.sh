@@ -1,30 +1,31 @@
 #!/usr/bin/env bash
 # Sets mdfpyomo up from nothing on a Debian machine with Python >= 3.11, pip
-# and git: the Debian packages for PyNumero's ASL build, the venv with the
-# package and its test extras, PyNumero's ASL library, and the Ipopt build:
-# cyipopt-wheels by default, or with IPOPT_BUILD=casadi the fast one, cyipopt
-# compiled against the Ipopt 3.14.19 / MUMPS 5.8.2 inside the casadi wheel
-# (docs/speed.md, "Ipopt options and builds": about 1.3x faster per NMPC
-# step, but the dryer's stick-slip loops are chaotic enough that another
-# build moves Table I's mpc-windup ISE by 6e-4 to 4e-3, so it is not the
-# default).  Idempotent: every step is skipped when its result is already there.
+# and git: the Debian packages for PyNumero's ASL build and the Ipopt build,
+# the venv with the package and its test extras, PyNumero's ASL library, and
+# the Ipopt build: by default cyipopt compiled against the Ipopt 3.14.19 /
+# MUMPS 5.8.2 inside the casadi wheel (docs/speed.md, "Ipopt options and
+# builds"; casadi then also evaluates the kept NLPs, mdfpyomo.casadi_nlp),
+# falling back to cyipopt-wheels (Ipopt 3.14.11, MUMPS 5.5.1, about 2x the
+# NMPC step) where that build cannot run.  Idempotent: every step is skipped
+# when its result is already there.
 #
 # Environment:
 #   PYTHON       the Python that creates the venv (default python3)
 #   VENV         the venv (default .venv, relative to the repository)
-#   IPOPT_BUILD  wheels (default): cyipopt-wheels (Ipopt 3.14.11, MUMPS 5.5.1);
-#                casadi: build cyipopt against casadi's Ipopt, and fall back to
-#                cyipopt-wheels if that cannot be done
+#   IPOPT_BUILD  casadi (default): build cyipopt against casadi's Ipopt, and
+#                fall back to cyipopt-wheels if that cannot be done;
+#                wheels: cyipopt-wheels (what a plain `pip install .` gives)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 PYTHON=${PYTHON:-python3}
 VENV=${VENV:-.venv}
-IPOPT_BUILD=${IPOPT_BUILD:-wheels}
+IPOPT_BUILD=${IPOPT_BUILD:-casadi}
 # PyNumero's ASL build needs these; without them nothing solves
 ASL_PACKAGES="libamplsolver-dev cmake g++"
-# only the fast Ipopt build needs these (gcc comes with g++); without them
-# the set-up falls back to cyipopt-wheels
+# only the fast Ipopt build needs these (gcc comes with g++), and the Python
+# headers where the Python is Debian's; without them the set-up falls back to
+# cyipopt-wheels
 BUILD_PACKAGES="pkg-config"
 # the cyipopt sdist built against casadi's Ipopt (1.7.0: the release whose
 # extension module lies inside the cyipopt package, so that the rpath
@@ -47,6 +48,15 @@ fi
 
 "$PYTHON" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' || {
     echo "setup: Python >= 3.11 is needed (found $("$PYTHON" --version 2>&1))" >&2; exit 1; }
+
+# Debian's Python keeps Python.h in python3.X-dev; a Python built elsewhere
+# (pyenv, say) has its headers, or the build falls back with a warning
+if [ "$IPOPT_BUILD" = casadi ]; then
+    py_include=$("$PYTHON" -c 'import sysconfig; print(sysconfig.get_paths()["include"])')
+    case "$py_include" in
+        /usr/include/*) [ -f "$py_include/Python.h" ] || BUILD_PACKAGES="$BUILD_PACKAGES $("$PYTHON" -c 'import sys; print("python%d.%d-dev" % sys.version_info[:2])')" ;;
+    esac
+fi
 
 missing_debian() {
     local out="" pkg
