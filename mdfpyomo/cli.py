@@ -393,6 +393,41 @@ def _run_robustness(args, params, comp, controller, methods) -> int:
     return 0
 
 
+def _run_tuning(args, params, comp, controller, methods) -> int:
+    """``study tuning``: the Pareto front of ISE against wear (mdfpyomo.loop.tuning)."""
+    from mdfpyomo.loop import tuning
+    from mdfpyomo.loop.robustness import VARIANTS
+
+    bad = [m for m in (methods or ()) if m not in tuning.SPACES]
+    bad_v = [v for v in (args.variants or ()) if v not in VARIANTS]
+    if bad or bad_v:
+        raise UsageError(f"--methods: no tuning space for {bad[0]!r}; use "
+                         f"{', '.join(tuning.SPACES)}" if bad else
+                         f"--variants: unknown variant {bad_v[0]!r}; use {', '.join(VARIANTS)}")
+    if args.points is not None and args.points < 0:
+        raise UsageError(f"--points must be 0 or more, got {args.points}")
+    try:
+        space = tuning.parse_space(args.space)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    unknown = sorted(set(space) - {k for d in tuning.SPACES.values() for k in d})
+    if unknown:
+        raise UsageError(f"--space: unknown setting {unknown[0]!r}; use K, mu, tau1, tau2, w_u")
+    s = tuning.run_tuning(
+        args.out, params, comp, methods=methods or tuning.DEFAULT_METHODS,
+        n_points=tuning.DEFAULT_POINTS if args.points is None else args.points,
+        seeds=args.seeds or tuning.DEFAULT_SEEDS,
+        variants=tuple(args.variants or tuning.DEFAULT_VARIANTS),
+        duration=args.duration or tuning.DEFAULT_DURATION, lhs_seed=args.lhs_seed, space=space,
+        workers=args.workers, scheduler=args.scheduler,
+        progress=lambda line: print(line, flush=True), controller=controller)
+    print(Path(args.out, "tuning.md").read_text())
+    print(f"wrote {args.out}/pareto.csv, points.csv, front.csv, front_METHOD.png, tuning.md, "
+          f"study.json; wall time {s['wall_s']:.0f} s on {s['workers'] or 1} worker(s) "
+          f"({s['where']})")
+    return 0
+
+
 def _add_study(sub) -> None:
     p = sub.add_parser("study", help="the paper's Table I (step test) or Table II (noise test), "
                                      "MIP against the smooth methods (mip), or the loop over "
@@ -403,7 +438,7 @@ def _add_study(sub) -> None:
                                    "per run (docs/compensation.md).")
     p.add_argument("table",
                    choices=("table1", "table2", "table2-paper", "mip", "mip-noise", "robustness",
-                            "loops", "mip-gap"),
+                            "loops", "mip-gap", "tuning"),
                    help="table1: step test, 5 methods; table2: noise test, 4 methods x seeds; "
                         "table2-paper: the same with only the paper's noise processes "
                         "(sensors, T_hot, X before the cyclones); "
@@ -415,7 +450,9 @@ def _add_study(sub) -> None:
                         "methods on identified loops, LOOP.toml files after the name "
                         "(docs/own-process.md); mip-gap: the recorded MIQPs of folders "
                         "written by `loop --method mip --record-mip DIR`, solved to a proven "
-                        "optimum, every answer's gap to it (docs/mip.md)")
+                        "optimum, every answer's gap to it (docs/mip.md); tuning: the Pareto "
+                        "front of ISE against flap travel and reversals over the compensation "
+                        "settings, seeds and controller models (docs/compensation.md)")
     p.add_argument("models", nargs="*", metavar="LOOP.toml",
                    help="loops only: loop model files (`mdfpyomo stiction --write-model`); "
                         "mip-gap: the recorded folders")
@@ -426,8 +463,16 @@ def _add_study(sub) -> None:
     p.add_argument("--methods", nargs="+", default=None, metavar="METHOD",
                    help="run only these of the table's methods (default all; robustness: "
                         "perfect nocomp mpc-windup, and any --method of `loop`)")
+    p.add_argument("--points", type=int, default=None, metavar="N",
+                   help="tuning only: Latin-hypercube points per method besides the default "
+                        "(default 8)")
+    p.add_argument("--lhs-seed", type=int, default=0, metavar="N",
+                   help="tuning only: the Latin hypercube's seed (default 0)")
+    p.add_argument("--space", action="append", default=[], metavar="NAME=LO:HI[:log]",
+                   help="tuning only: replace a dimension of a method's space (K, mu, tau1, "
+                        "tau2, w_u), or fix it with NAME=VALUE (repeatable)")
     p.add_argument("--variants", nargs="+", default=None, metavar="VARIANT",
-                   help="robustness only: these controller models (default all: fitted, "
+                   help="robustness and tuning only (tuning default: fitted 'tau x1.5'): these controller models (default all: fitted, "
                         "'tau x0.5', 'tau x0.75', 'tau x1.5', 'tau x2', 'K_f -5%%', 'K_f +5%%', "
                         "'gamma1 -10%%', 'gamma1 +10%%', 'K_T -5%%', 'K_T +5%%', joint-slow, "
                         "joint-fast, nominal)")
@@ -479,8 +524,11 @@ def _run_study(args) -> int:
     methods = tuple(args.methods) if args.methods else None
     if args.table == "robustness":
         return _run_robustness(args, params, comp, controller, methods)
-    if args.variants:
-        raise UsageError("--variants applies to the robustness study only")
+    if args.table == "tuning":
+        return _run_tuning(args, params, comp, controller, methods)
+    if args.variants or args.space or args.points is not None:
+        raise UsageError("--variants, --space and --points apply to the robustness or tuning "
+                         "study only")
     try:
         check_methods(args.table, methods)
     except ValueError as exc:

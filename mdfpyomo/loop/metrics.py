@@ -10,6 +10,10 @@ With e(t) = X_f(t) - X_fR(t) in percentage points, samples every dt = 5 s
              +-5 % of the step size around the new set point and stays in
              it until the next scenario event (or the end)   [s]; NaN if never
 - moves    = number of samples at which the actual flap position changed
+- travel   = sum |a(k+1) - a(k)| of the actual flap position      [%]
+- reversals = moves whose direction is opposite to the previous move's
+  (travel, reversals and moves per flap: the wear measures valve
+  diagnostics report; :func:`wear`)
 - CPU      = mean (and max) wall time of one NMPC execution; MHE likewise
 
 The metrics are computed on the true (noise-free) X_f of the plant, so that
@@ -72,6 +76,24 @@ def wear(pos: np.ndarray, tol: float = 1e-9) -> dict:
             "moves": int(len(d))}
 
 
+#: The wear measures of a dryer run beside the moves: metric -> (flap, measure of :func:`wear`).
+WEAR_KEYS = {"travel_a_c": ("a_c", "travel"), "travel_a_f": ("a_f", "travel"),
+             "reversals_a_c": ("a_c", "reversals"), "reversals_a_f": ("a_f", "reversals")}
+
+
+def flap_wear(ts: pd.DataFrame) -> dict:
+    """:data:`WEAR_KEYS` of a time series with ``a_c_pos`` and ``a_f_pos`` (the flaps, %).
+
+    travel in % of flap opening, reversals a count (:func:`wear`); NaN for a
+    flap whose position column is missing.
+    """
+    out = {}
+    for key, (flap, measure) in WEAR_KEYS.items():
+        col = f"{flap}_pos"
+        out[key] = wear(ts[col].to_numpy())[measure] if col in ts else float("nan")
+    return out
+
+
 def loop_metrics(ts: pd.DataFrame, events: list[float], deadline: float) -> dict:
     """All metrics of a closed-loop time series (the runner's columns).
 
@@ -102,6 +124,7 @@ def loop_metrics(ts: pd.DataFrame, events: list[float], deadline: float) -> dict
         "cpu_mhe_mean_s": float(ts["mhe_wall_s"].mean()),
         "moves_a_c": count_moves(ts["a_c_pos"]),
         "moves_a_f": count_moves(ts["a_f_pos"]),
+        **flap_wear(ts),
         "deadline_misses": int(np.sum(total > deadline)),
         "solver_failures": int(np.sum(~ts["nmpc_ok"].astype(bool))),
         "mhe_failures": int(np.sum(~ts["mhe_ok"].astype(bool))),

@@ -13,12 +13,15 @@ from pathlib import Path
 
 from mdfpyomo.atomic import replacing, write_text
 from mdfpyomo.logs import LOG_COLUMNS
-from mdfpyomo.loop.metrics import window_offsets
+from mdfpyomo.loop.metrics import WEAR_KEYS, flap_wear, window_offsets
 from mdfpyomo.plots import plot_closed_loop
 
 #: Keys of metrics.json, in this order.
 METRIC_KEYS = ("ISE", "IAE5", "IAE3", "Te95_s", "cpu_nmpc_mean_s", "cpu_nmpc_max_s",
                "cpu_mhe_mean_s", "moves_a_c", "moves_a_f", "deadline_misses", "solver_failures")
+#: The wear measures beside them (travel, reversals per flap); a metrics.json
+#: written before they existed gets them from its timeseries.csv (:func:`read_run`).
+WEAR_METRIC_KEYS = tuple(WEAR_KEYS)
 
 
 def _json_number(v):
@@ -40,6 +43,7 @@ def write_run(result, out: str | Path, title: str = "", run: dict | None = None)
         ts[cols].to_csv(tmp, index=False, float_format="%.10g", lineterminator="\n")
     plot_closed_loop(ts, out / "figure.png", title=title, events=result.events)
     metrics = {k: _json_number(result.metrics[k]) for k in METRIC_KEYS}
+    metrics.update({k: _json_number(v) for k, v in flap_wear(ts).items()})
     extra = {k: _json_number(v) for k, v in result.metrics.items()
              if k not in metrics and k != "faults"}
     offsets = window_offsets(ts, result.events)
@@ -72,7 +76,8 @@ def read_run(out: str | Path):
     """The LoopResult of a complete run written by :func:`write_run` to ``out``.
 
     The metrics are those of metrics.json (its ``extra`` merged in; NaN where
-    the file has null).
+    the file has null); the wear measures of a file written before they
+    existed are computed from its time series.
     """
     import pandas as pd
 
@@ -83,5 +88,9 @@ def read_run(out: str | Path):
     metrics = {k: (math.nan if v is None else v)
                for k, v in {**{k: doc[k] for k in METRIC_KEYS}, **doc["extra"]}.items()}
     metrics["faults"] = doc.get("faults", {})
-    return LoopResult(timeseries=pd.read_csv(out / "timeseries.csv"), metrics=metrics,
-                      events=list(doc["events_s"]))
+    ts = pd.read_csv(out / "timeseries.csv")
+    if any(k not in doc for k in WEAR_METRIC_KEYS):
+        metrics.update(flap_wear(ts))
+    else:
+        metrics.update({k: (math.nan if doc[k] is None else doc[k]) for k in WEAR_METRIC_KEYS})
+    return LoopResult(timeseries=ts, metrics=metrics, events=list(doc["events_s"]))

@@ -40,7 +40,7 @@ import numpy as np
 import pandas as pd
 
 from mdfpyomo.atomic import replacing, save_figure, write_text
-from mdfpyomo.loop.metrics import window_robustness
+from mdfpyomo.loop.metrics import WEAR_KEYS, window_robustness
 
 #: Variant name -> relative factors of the parameters (or the nominal file).
 VARIANTS = {
@@ -80,23 +80,27 @@ def robustness_specs(params: str | Path, compensation, methods=DEFAULT_METHODS,
     The overrides are absolute values, computed here from ``params``, so that
     a run's folder states the model it ran with.
     """
-    from mdfpyomo.parameters import load_parameters, nominal_path
-
-    base = load_parameters(params)
     comp = dataclasses.asdict(compensation)
     specs = []
     for v in variants:
-        factors = VARIANTS[v]
+        model = variant_model(params, v)
         for m in methods:
-            spec = {"method": f"{m}@{v}", "loop_method": m, "variant": v, "scenario": "steps",
-                    "seed": 0, "duration": duration, "compensation": comp}
-            if factors is None:
-                spec["params"] = str(nominal_path())
-            else:
-                spec["params"] = str(params)
-                spec["overrides"] = {k: base.get(k) * f for k, f in factors.items()}
-            specs.append(spec)
+            specs.append({"method": f"{m}@{v}", "loop_method": m, "variant": v,
+                          "scenario": "steps", "seed": 0, "duration": duration,
+                          "compensation": comp, **model})
     return specs
+
+
+def variant_model(params: str | Path, variant: str) -> dict:
+    """The controller model of one variant as spec keys: ``params`` (a TOML path) and,
+    but for ``nominal``, ``overrides`` (absolute values: the factors times ``params``' own)."""
+    from mdfpyomo.parameters import load_parameters, nominal_path
+
+    factors = VARIANTS[variant]
+    if factors is None:
+        return {"params": str(nominal_path())}
+    base = load_parameters(params)
+    return {"params": str(params), "overrides": {k: base.get(k) * f for k, f in factors.items()}}
 
 
 def run_robustness(out: str | Path, params: str | Path, compensation,
@@ -127,6 +131,8 @@ def run_robustness(out: str | Path, params: str | Path, compensation,
 
 def robustness_frame(specs: list[dict], results: dict) -> pd.DataFrame:
     """One row per run: method, variant, its parameters' relative errors and the measures."""
+    from mdfpyomo.loop.tables import row_value
+
     rows = []
     for s in specs:
         r = results[(s["method"], s["seed"])]
@@ -146,6 +152,7 @@ def robustness_frame(specs: list[dict], results: dict) -> pd.DataFrame:
             "deadline_misses": r.metrics["deadline_misses"],
             "solver_failures": r.metrics["solver_failures"],
             "moves_a_c": r.metrics["moves_a_c"], "moves_a_f": r.metrics["moves_a_f"],
+            **{k: row_value(r, k) for k in WEAR_KEYS},
         })
     df = pd.DataFrame(rows)
     fitted = df[df["variant"] == "fitted"].set_index("method")["ISE"]
@@ -168,12 +175,15 @@ def write_robustness(df: pd.DataFrame, summary: dict, out: Path) -> None:
              f"{BARS['ISE_ratio']:g}). X_f in %, t in s.", ""]
     for m, g in df.groupby("method", sort=False):
         lines += [f"## {m}", "", "| variant | ISE | ratio | ISE t>=600 | max offset | "
-                  "max ringing | robust | NMPC [s] |", "|---|---|---|---|---|---|---|---|"]
+                  "max ringing | robust | NMPC [s] | moves a_c/a_f | travel a_c/a_f [%] | "
+                  "reversals a_c/a_f |", "|---|---|---|---|---|---|---|---|---|---|---|"]
         for row in g.itertuples():
             lines.append(f"| {row.variant} | {row.ISE:.1f} | {row.ISE_ratio:.2f} | "
                          f"{row.ISE_after_600s:.1f} | {row.max_offset:.3f} | "
                          f"{row.max_ringing:.3f} | {'yes' if row.robust else 'no'} | "
-                         f"{row.cpu_nmpc_mean_s:.3f} |")
+                         f"{row.cpu_nmpc_mean_s:.3f} | {row.moves_a_c:g}/{row.moves_a_f:g} | "
+                         f"{row.travel_a_c:.3g}/{row.travel_a_f:.3g} | "
+                         f"{row.reversals_a_c:g}/{row.reversals_a_f:g} |")
         lines += ["", f"{int(g['robust'].sum())} of {len(g)} models meet all three bars.", ""]
     dur = summary["duration_s"]
     lines += [f"{summary['runs']} runs of {'1800' if dur is None else f'{dur:g}'} s "

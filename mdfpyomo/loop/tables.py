@@ -50,6 +50,8 @@ from mdfpyomo.parallel import run_tasks
 #: The table rows: metric -> label.
 ROWS = {"ISE": "ISE", "IAE5": "IAE 5%", "IAE3": "IAE 3%", "Te95_s": "Te 95% [s]",
         "cpu_nmpc_mean_s": "CPU NMPC [s]", "moves_a_c": "a_c Mov", "moves_a_f": "a_f Mov",
+        "travel_a_c": "a_c travel [%]", "travel_a_f": "a_f travel [%]",
+        "reversals_a_c": "a_c reversals", "reversals_a_f": "a_f reversals",
         "deadline_misses": "deadline misses", "solver_failures": "solver failures"}
 
 #: The row of the share of the ISE gap won back (tables with perfect and nocomp).
@@ -143,12 +145,13 @@ def run_one(spec: dict):
     (TOML path), compensation (:func:`dataclasses.asdict` of a
     CompensationConfig); optionally ``f_s`` (the controller's band, %, over
     the parameter file's), ``overrides`` (controller parameter name ->
-    value), ``estimator`` (a name of :data:`mdfpyomo.estimation.mhe.ESTIMATORS`)
-    and ``tanh_tau``; and for a variant,
-    ``loop_method`` (the runner's method when the label differs) and
-    ``mip`` (MIPConfig fields).
+    value), ``estimator`` (a name of :data:`mdfpyomo.estimation.mhe.ESTIMATORS`),
+    ``tanh_tau`` and ``nmpc`` (NMPCConfig fields over its defaults, e.g. the
+    rate weight ``w_u``); and for a variant, ``loop_method`` (the runner's
+    method when the label differs) and ``mip`` (MIPConfig fields).
     """
     from mdfpyomo.control.mip_nmpc import MIPConfig
+    from mdfpyomo.control.nmpc_config import NMPCConfig
     from mdfpyomo.estimation.mhe import MHEConfig
     from mdfpyomo.loop.runner import LoopConfig, run_loop
     from mdfpyomo.parameters import load_parameters, with_overrides
@@ -164,6 +167,7 @@ def run_one(spec: dict):
     cfg = LoopConfig(method=spec.get("loop_method", spec["method"]), scenario=spec["scenario"],
                      seed=spec["seed"], duration=spec["duration"], progress=False,
                      compensation=comp, mip=mip, **estimator,
+                     nmpc=NMPCConfig(**spec.get("nmpc", {})),
                      **({"tanh_tau": spec["tanh_tau"]} if "tanh_tau" in spec else {}))
     t = time.perf_counter()
     params = load_parameters(spec["params"])
@@ -283,6 +287,8 @@ def execute_runs(name: str, specs: list[dict], folder_of, workers: int | None = 
         m = result.metrics
         progress(f"[{done}/{len(specs)}] {spec['method']} seed {spec['seed']}: "
                  f"ISE {m['ISE']:.4g}, moves {m['moves_a_c']}/{m['moves_a_f']}, "
+                 f"travel {m['travel_a_c']:.3g}/{m['travel_a_f']:.3g} %, "
+                 f"reversals {m['reversals_a_c']}/{m['reversals_a_f']}, "
                  f"NMPC {m['cpu_nmpc_mean_s']:.3f} s/step, failures {m['solver_failures']}, "
                  f"run {wall:.0f} s (elapsed {time.perf_counter() - wall0:.0f} s)")
 
@@ -373,7 +379,7 @@ def row_value(result, key: str, common: float | None = None) -> float:
     ``duration_s`` is the simulated time; ``ISE_common`` the ISE over the
     first ``common`` s; the MIP rows come from metrics.json's ``mip`` counts.
     """
-    from mdfpyomo.loop.metrics import ise
+    from mdfpyomo.loop.metrics import WEAR_KEYS, flap_wear, ise
 
     ts, m = result.timeseries, result.metrics
     mip = m.get("mip") if isinstance(m.get("mip"), dict) else None
@@ -389,6 +395,8 @@ def row_value(result, key: str, common: float | None = None) -> float:
                                                     if f != "none"))
     if key == "solver_source":
         return np.nan if "mip_source" not in ts else float((ts["mip_source"] == "solver").sum())
+    if key in WEAR_KEYS and key not in m:  # a result made without them (hand-made)
+        return float(flap_wear(ts)[key])
     v = m.get(key)
     return np.nan if v is None else float(v)
 
