@@ -247,7 +247,10 @@ class CasadiEvaluator:
         self.hess_rows, self.hess_cols = (np.asarray(a, dtype=int) for a in
                                           hess.sparsity().get_triplet())
         self.n, self.m = x.shape[0], g.shape[0]
-        opts = {"cse": True}  # the derivatives' own common subexpressions
+        # no "cse" option here: it took the Hessian from 42 448 to 39 320
+        # instructions but made the five Functions cost 1.8 s of CPU to build (under 0.2 s
+        # without)
+        opts = {}
         self._f = _Evaluation(ca.Function("f", [x, p], [f], opts), 1)
         self._grad = _Evaluation(ca.Function("grad_f", [x, p], [grad], opts), self.n)
         self._g = _Evaluation(ca.Function("c", [x, p], [g], opts), self.m)

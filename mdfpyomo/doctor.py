@@ -19,6 +19,13 @@ Core parts (the exit code is 1 when one of them fails):
   MUMPS says it used (its INFOG(7)).  Fails if MUMPS used METIS (5); warns,
   without failing, when the loaded build is cyipopt-wheels' (Ipopt 3.14.11,
   MUMPS 5.5.1: 2-3x Ipopt's own time of the casadi build, docs/speed.md).
+- the kept NLPs' evaluations: which evaluator :class:`mdfpyomo.kept_nlp.KeptNLP`
+  runs (CasADi, translated from the Pyomo expressions, or PyNumero's AMPL
+  library), on the tiny problem above with its centre (1, 2) held as
+  parameters; with CasADi, its objective, gradient, constraints, Jacobian and
+  Hessian against PyNumero's (relative 1e-12) and the optimum.  Fails on a
+  disagreement or a wrong optimum; warns when PyNumero runs (casadi not
+  installed: about 9x the evaluation cost, docs/speed.md).
 
 Optional parts (reported; they never change the exit code):
 
@@ -458,6 +465,50 @@ def check_scheduler(address: str | None) -> Check:
                              "ran", core=False)
 
 
+def check_evaluations(ready: bool) -> Check:
+    """Which evaluator the kept NLPs use; with CasADi, its numbers against PyNumero's."""
+    name = "kept NLP evaluations"
+    if not ready:
+        return Check(name, False, "not run: needs cyipopt and the ASL library",
+                     "the fixes above")
+    import numpy as np
+    import pyomo.environ as pyo
+
+    from mdfpyomo.casadi_nlp import agreement
+    from mdfpyomo.kept_nlp import KeptNLP
+
+    m = pyo.ConcreteModel()
+    m.x = pyo.Var(initialize=0.1)
+    m.y = pyo.Var(initialize=0.2)
+    m.cx = pyo.Var(initialize=1.0)  # the held centre: CasADi parameters
+    m.cy = pyo.Var(initialize=2.0)
+    m.disc_eqn = pyo.Constraint(expr=m.x ** 2 + m.y ** 2 <= 1.0)
+    m.obj = pyo.Objective(expr=(m.x - m.cx) ** 2 + (m.y - m.cy) ** 2)
+    kept = KeptNLP(m, [m.cx, m.cy], options={"max_cpu_time": TIME_LIMIT})
+    if kept.evaluator != "casadi":
+        return Check(name, True, f"PyNumero's AMPL library ({kept.evaluator_note}): about 9x "
+                                 "CasADi's evaluation cost on the NMPC (docs/speed.md)",
+                     f"{_setup_command()}  (installs casadi, the ipopt-casadi extra)", warn=True)
+    worst = agreement(kept.nlp, kept._casadi, np.array([0.3, -0.4, 1.0, 2.0]),
+                      np.array([0.7]), obj_factor=0.5)
+    bad = {k: v for k, v in worst.items() if not v <= 1e-12}
+    if bad:
+        return Check(name, False, "CasADi's evaluations differ from PyNumero's: " + ", ".join(
+            f"{k} {v:.1e}" for k, v in bad.items()), "MDFPYOMO_NLP_EVALUATOR=pynumero "
+            "(and report it: mdfpyomo/casadi_nlp.py)")
+    st = kept.solve()
+    x, y = pyo.value(m.x), pyo.value(m.y)
+    if not st.success or math.hypot(x - 1 / math.sqrt(5), y - 2 / math.sqrt(5)) > 1e-5:
+        return Check(name, False, f"the kept tiny NLP on CasADi ended at ({x:.6g}, {y:.6g}), "
+                                  f"{st.message}", "MDFPYOMO_NLP_EVALUATOR=pynumero")
+    import casadi
+
+    return Check(name, True, f"CasADi {casadi.__version__} (translated from the Pyomo "
+                             "expressions, held numbers as parameters), agrees with PyNumero "
+                             f"(largest relative difference {max(worst.values()):.1e}); tiny "
+                             "optimum as expected")
+
+
 def _guarded(name: str, check, *args, core: bool = True) -> Check:
     """Run ``check``; a check that raises (Pyomo itself missing, say) is a failure."""
     try:
@@ -475,6 +526,8 @@ def run_checks(scheduler: str | None = None) -> list[Check]:
     checks.append(_guarded("cyipopt solve", check_ipopt_solve,
                            bool(checks[2].ok and checks[3].ok)))
     checks.append(_guarded("Ipopt build", check_ipopt_build, bool(checks[2].ok)))
+    checks.append(_guarded("kept NLP evaluations", check_evaluations,
+                           bool(checks[2].ok and checks[3].ok)))
     checks += [_guarded(f"{spec[0]} (optional)", check_mip, *spec, core=False)
                for spec in MIP_SOLVERS]
     checks.append(_guarded("dask scheduler (optional)", check_scheduler, scheduler,

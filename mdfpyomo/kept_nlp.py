@@ -224,7 +224,7 @@ class KeptNLP:
     nlp : the PyomoNLP (its variable and constraint order is the primal
         and constraint order everywhere, whichever evaluator runs).
     evaluator : ``casadi`` or ``pynumero``, the one that runs.
-    evaluator_note : why PyNumero runs where CasADi was possible ("" else).
+    evaluator_note : why PyNumero runs ("" when CasADi does).
     """
 
     def __init__(self, model, parameters, options: dict | None = None,
@@ -246,7 +246,8 @@ class KeptNLP:
         evaluator = _default_evaluator() if evaluator is None else evaluator
         if evaluator not in EVALUATORS:
             raise ValueError(f"evaluator={evaluator!r}: use one of {', '.join(EVALUATORS)}")
-        self.evaluator, self.evaluator_note = "pynumero", ""
+        self.evaluator, self.evaluator_note = "pynumero", ("asked for (the evaluator argument "
+                                                            "or MDFPYOMO_NLP_EVALUATOR)")
         self._casadi = None
         if evaluator != "pynumero":
             self._casadi, self.evaluator_note = _try_casadi(self.nlp, self._param_idx,

@@ -11,7 +11,8 @@ import pytest
 
 import pyomo.environ as pyo
 
-from mdfpyomo.doctor import MIP_SOLVERS, check_ipopt_build, check_mip, check_scheduler, ipopt_build
+from mdfpyomo.doctor import (MIP_SOLVERS, check_evaluations, check_ipopt_build, check_mip,
+                             check_scheduler, ipopt_build)
 from mdfpyomo.kept_nlp import KeptNLP
 from mdfpyomo.solver import MUMPS_ORDERING, ipopt, with_ordering
 
@@ -56,7 +57,8 @@ def test_doctor_fails_and_names_the_fix_without_the_asl_library(tmp_path):
     assert "build_pynumero" in fix or "apt-get install -y libamplsolver-dev" in fix
     assert "FAIL  cyipopt solve: not run" in r.stderr
     assert r.stderr.strip().splitlines()[-1].startswith(
-        "mdfpyomo: error: the core set-up is broken (PyNumero ASL library, cyipopt solve)")
+        "mdfpyomo: error: the core set-up is broken (PyNumero ASL library, cyipopt solve, "
+        "kept NLP evaluations)")
     # the parts that do work are still reported as working
     assert "  ok    cyipopt: " in r.stdout
 
@@ -158,3 +160,14 @@ def test_every_solve_gets_the_ordering_and_metis_is_refused():
         kept.solve()
     with pytest.raises(ValueError, match="refused"):
         KeptNLP(m, [m.p], options={"mumps_pivot_order": 7})
+
+
+def test_the_evaluations_check_names_the_evaluator(monkeypatch):
+    from mdfpyomo.casadi_nlp import casadi_available
+
+    c = check_evaluations(True)
+    if casadi_available():
+        assert c.ok and not c.warn and c.detail.startswith("CasADi "), c.detail
+    monkeypatch.setenv("MDFPYOMO_NLP_EVALUATOR", "pynumero")
+    c = check_evaluations(True)
+    assert c.ok and c.warn and "PyNumero" in c.detail and "setup.sh" in c.fix
