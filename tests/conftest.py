@@ -1,15 +1,32 @@
 """Set-up shared by several test files (session scope: built once per test run).
 
 What is shared here is expensive and read-only: a closed loop run through the real
-``mdfpyomo loop`` command, whose files several tests check from different sides.
+``mdfpyomo loop`` command, whose files several tests check from different sides, and
+the plant's steady-state memo on disk (:mod:`mdfpyomo.plant.steady_memo`): a folder of
+this run only, so that no test reads a user's memo, and the commands the tests start
+as subprocesses find their resting points once for the whole run.
 """
 
 from __future__ import annotations
 
+import os
+import shutil
 import subprocess
 import sys
+import tempfile
 
 import pytest
+
+from mdfpyomo.plant.steady_memo import ENV as STEADY_MEMO_ENV
+
+
+def pytest_configure(config):
+    config._steady_memo = tempfile.mkdtemp(prefix="mdfpyomo-steady-")
+    os.environ[STEADY_MEMO_ENV] = config._steady_memo
+
+
+def pytest_unconfigure(config):
+    shutil.rmtree(getattr(config, "_steady_memo", ""), ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

@@ -433,3 +433,26 @@ def test_nominal_point_is_the_regulariser_target():
     assert tube.X_out == pytest.approx(OP.X_fR, abs=0.05)
     # flaps on the rising part of (13): F_in well below the plant's open-flap flow
     assert mix_.F_in < 0.92 * Plant(P, actuator="perfect", op=OP).steady_state(100.0, 100.0)[1].F_in
+
+
+def test_steady_state_memo_on_disk_gives_the_same_bits_and_ignores_a_bad_file(tmp_path,
+                                                                             monkeypatch):
+    from mdfpyomo.plant import simulator, steady_memo
+
+    monkeypatch.setenv(steady_memo.ENV, str(tmp_path))
+    monkeypatch.setattr(simulator, "_STEADY", {})  # as a new process: nothing in memory
+    a_c, a_f = OP.a_c + 0.37, OP.a_f - 0.21        # a point no other test rests at
+    T1, m1, r1 = Plant(P, actuator="perfect").steady_state(a_c, a_f)
+    files = list(tmp_path.glob("*.json"))
+    assert len(files) == 1
+    simulator._STEADY.clear()
+    T2, m2, r2 = Plant(P, actuator="perfect").steady_state(a_c, a_f)  # read back from disk
+    assert T2.tobytes() == T1.tobytes() and m2 == m1
+    assert r2.Q_seg.tobytes() == r1.Q_seg.tobytes() and r2.X_out == r1.X_out
+    # a damaged file is recomputed, not trusted
+    files[0].write_text('{"key": ')
+    simulator._STEADY.clear()
+    T3, _, r3 = Plant(P, actuator="perfect").steady_state(a_c, a_f)
+    assert T3.tobytes() == T1.tobytes() and r3.X_out == r1.X_out
+    monkeypatch.setenv(steady_memo.ENV, "off")
+    assert steady_memo.folder() is None

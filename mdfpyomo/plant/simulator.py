@@ -36,6 +36,7 @@ import pandas as pd
 
 from mdfpyomo.logs import LOG_COLUMNS, SAMPLE_TIME
 from mdfpyomo.parameters import OperatingPoint, load_parameters
+from mdfpyomo.plant import steady_memo
 from mdfpyomo.plant.actuators import make_actuator
 from mdfpyomo.plant.cyclone import Cyclone
 from mdfpyomo.plant.disturbances import apply_scenario
@@ -150,6 +151,9 @@ class Plant:
         the guess it leaves restored on a hit, so that closed loops that
         start from the same resting point (a study's methods, the tests)
         compute it once and every later number is the same, to the bit.
+        The memo is also kept on disk (:mod:`mdfpyomo.plant.steady_memo`),
+        so that other processes (every ``mdfpyomo loop``, dask workers) read
+        it back instead of computing it, to the same bits.
 
         Returns
         -------
@@ -161,8 +165,11 @@ class Plant:
         if key not in _STEADY:
             if len(_STEADY) >= _STEADY_MAX:
                 _STEADY.pop(next(iter(_STEADY)))
-            _STEADY[key] = (self._steady_state(a_c, a_f, d, tol, max_iter),
-                            self.tube._guess_wb)
+            entry = steady_memo.load(key, MixResult, TubeResult)
+            if entry is None:
+                entry = (self._steady_state(a_c, a_f, d, tol, max_iter), self.tube._guess_wb)
+                steady_memo.save(key, *entry)
+            _STEADY[key] = entry
         result, self.tube._guess_wb = _STEADY[key]
         return copy.deepcopy(result)
 
