@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import pyomo.environ as pyo
 from pyomo.common.collections import ComponentSet
-from pyomo.core.expr.visitor import identify_variables, replace_expressions
+from pyomo.core.expr.visitor import ExpressionReplacementVisitor, identify_variables
 
 
 def substitute(model, definitions) -> None:
@@ -38,9 +38,11 @@ def substitute(model, definitions) -> None:
         if c is not None:
             c.deactivate()
 
-    def new(expr):
-        return replace_expressions(expr, smap, descend_into_named_expressions=False,
-                                   remove_named_expressions=False)
+    # one visitor for every expression: what replace_expressions does per call, but
+    # its set-up (an inspect of the callbacks' signatures) cost half of an NMPC's build
+    visitor = ExpressionReplacementVisitor(substitute=smap, descend_into_named_expressions=False,
+                                           remove_named_expressions=False)
+    new = visitor.walk_expression
 
     for e in model.component_data_objects(pyo.Expression, descend_into=True):
         e.set_value(new(e.expr))
