@@ -31,7 +31,9 @@ the previous multipliers, as in mdfpyomo.
 ``--compare`` runs mdfpyomo's NMPC and this peer in one process, each on its
 own model plant, alternating step by step (so that both see the same load
 of a shared machine), prints both tables and the ratio of the median step
-times.  ``--check`` solves one problem with both and prints the largest
+times, and which evaluator mdfpyomo's kept NLP ran (CasADi, translated from
+the Pyomo model, or PyNumero; ``MDFPYOMO_NLP_EVALUATOR=pynumero`` forces the
+latter).  ``--check`` solves one problem with both and prints the largest
 difference of the planned moves, % of flap.
 """
 
@@ -460,6 +462,8 @@ def main(argv=None) -> int:
     if args.compare:
         ours, size = make_ours(params, args.pivot_order)
         runs["mdfpyomo NMPC"] = (ScenarioRun(ours, params), size)
+        note = f" ({ours.kept.evaluator_note})" if ours.kept.evaluator_note else ""
+        print(f"mdfpyomo's evaluations: {ours.kept.evaluator}{note}")
     for _ in range(args.steps):
         for run, _ in runs.values():
             run.step()
@@ -473,6 +477,7 @@ def main(argv=None) -> int:
                                                           runs["CasADi peer"][0].rows)
                     for k in ("a_c", "a_f"))
         out["ratio_median"] = a["median_s"] / b["median_s"]
+        out["mdfpyomo_evaluator"] = runs["mdfpyomo NMPC"][0].controller.kept.evaluator
         out["largest_move_difference_pct"] = moves
         print(f"ratio of the median step times, mdfpyomo / CasADi: {out['ratio_median']:.2f}; "
               f"largest difference of the applied moves over the run: {moves:.2e} %")
