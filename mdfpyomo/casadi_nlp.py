@@ -28,9 +28,10 @@ the NL file moves constant terms of a body into its bounds, so PyomoNLP's
 c(x) and bounds differ from these by the same constant per row; the
 multipliers, the Jacobian and the Hessian are the same.
 
-An expression CasADi cannot take (an ExternalFunction, a Var the NL
-writer's presolve eliminated) raises :class:`CasadiTranslationError`; the
-caller then keeps PyNumero's evaluations (docs/speed.md).
+What is not translated (an ExternalFunction, a maximised objective, a free
+Var that is not among the NLP's) raises :class:`CasadiTranslationError`;
+:class:`mdfpyomo.kept_nlp.KeptNLP` then keeps PyNumero's evaluations
+(docs/speed.md).
 """
 
 from __future__ import annotations

@@ -484,7 +484,8 @@ def check_evaluations(ready: bool) -> Check:
     m.cy = pyo.Var(initialize=2.0)
     m.disc_eqn = pyo.Constraint(expr=m.x ** 2 + m.y ** 2 <= 1.0)
     m.obj = pyo.Objective(expr=(m.x - m.cx) ** 2 + (m.y - m.cy) ** 2)
-    kept = KeptNLP(m, [m.cx, m.cy], options={"max_cpu_time": TIME_LIMIT})
+    kept = KeptNLP(m, [m.cx, m.cy], options={"print_level": 0, "sb": "yes",
+                                             "max_cpu_time": TIME_LIMIT})
     if kept.evaluator != "casadi":
         return Check(name, True, f"PyNumero's AMPL library ({kept.evaluator_note}): about 9x "
                                  "CasADi's evaluation cost on the NMPC (docs/speed.md)",
