@@ -6,9 +6,19 @@ logged flap positions and measured disturbances as fixed inputs::
     min  sum_{j=0}^{N} sum_{y in X_f, T_in, F_in, T_out} w_yj ((y_j^meas - y(t_j)) / sigma_y)^2
        + ((T_t(t_0) - T_t^prior) / sigma_T_t)^2 + ((X_f(t_0) - X_f^prior) / sigma_X_f)^2
        + sum_{theta in gamma1, K_f, K_T, tau} ((theta - theta^prior) / sigma_theta)^2
+       + sum_{theta} ((theta - theta_c) / (kappa std_fit))^2
        + ((X0_0 - X0^prior) / sigma_X0)^2 + sum_{j=1}^{N-1} ((X0_j - X0_{j-1}) / sigma_dX0)^2
        [+ ((b_0 - b^prior) / sigma_bias0)^2 + sum_{j=1}^{N-1} ((b_j - b_{j-1}) / sigma_dbias)^2]
     s.t. the dryer block (4)-(16) over the window           (mdfpyomo.model)
+         theta_lo <= theta <= theta_hi
+
+The last sum and the bounds are the fit's prior (``MHEConfig.fit_report``,
+:mod:`mdfpyomo.estimation.priors`): theta_c the controller's value (the
+fit's estimate for the shipped parameters), std_fit the fit's (HAC)
+standard error, kappa = ``prior_scale``; the bounds theta_c +- z_b kappa
+std_fit within [theta_c / r_b, r_b theta_c].  Without it a parameter that
+the window cannot tell apart from X_bias walks away (tau to its bound of
+1 s on the noise test); with it the walk reverts to the fit.
 
 The bracketed terms are the disturbance model (``MHEConfig.disturbance =
 "bias"``): b_j is the dryer block's ``X_bias``, a moisture bias entering
@@ -54,6 +64,7 @@ import pyomo.environ as pyo
 from pyomo.environ import units as u
 
 from mdfpyomo.kept_nlp import KeptNLP, SolveStats, time_indexed_vars, time_shift_map
+from mdfpyomo.estimation.priors import DEFAULT_FIT_REPORT, parameter_priors
 from mdfpyomo.estimation.screening import ScreenConfig, SensorScreen
 from mdfpyomo.logs import MEASUREMENT_NOISE_STD
 from mdfpyomo.model.discretization import (discretize, make_horizon, piecewise_constant_eqns,
@@ -74,7 +85,7 @@ DISTURBANCE_MODELS = ("paper", "bias")
 #: "Robustness") and the paper's set (X0, gamma1, K_f, K_T), for comparison.
 ESTIMATORS = {
     "offset-free": {},
-    "paper": {"disturbance": "paper", "sigma_T_t": 0.5,
+    "paper": {"disturbance": "paper", "sigma_T_t": 0.5, "fit_report": None,
               "sigma_theta": (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003))},
 }
 
@@ -100,6 +111,13 @@ class MHEConfig:
     bias_filter_s : time constant of a first-order filter on the X_bias
         estimate handed to the NMPC, s (0: none); unit gain, so the loop
         stays offset-free.
+    fit_report : FIT.json of the fit behind the controller's parameters
+        (``mdfpyomo fit --out``); its standard errors weight each estimated
+        parameter's prior and set its bounds (:mod:`mdfpyomo.estimation.priors`).
+        None: no prior, the model's wide bounds (the paper's estimator).
+    prior_scale : kappa, the prior's deviation in the fit's standard errors.
+    bound_std : z_b, the bounds' distance from the centre in prior deviations.
+    bound_ratio : r_b, the bounds stay within [theta_c / r_b, r_b theta_c].
 
     The parameters estimated are those named in ``sigma_theta``: by default
     gamma1, K_f and K_T (the paper's); ``("tau", s)`` adds the cyclone lag
@@ -110,7 +128,7 @@ class MHEConfig:
     sigma_y: tuple = tuple(MEASUREMENT_NOISE_STD.items())
     sigma_T_t: float = 0.4
     sigma_X_f: float = 0.2
-    sigma_theta: tuple = (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003), ("tau", 1.0))
+    sigma_theta: tuple = (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003), ("tau", 0.5))
     sigma_X0: float = 0.1
     sigma_dX0: float = 0.2
     max_cpu_time: float = 4.0
@@ -120,6 +138,10 @@ class MHEConfig:
     sigma_bias0: float = 0.05
     sigma_dbias: float = 0.05
     bias_filter_s: float = 0.0
+    fit_report: str | None = str(DEFAULT_FIT_REPORT)
+    prior_scale: float = 3.0
+    bound_std: float = 10.0
+    bound_ratio: float = 2.0
 
     def __post_init__(self):
         if self.disturbance not in DISTURBANCE_MODELS:
@@ -166,6 +188,9 @@ class MHE:
         self.cfg = cfg
         #: the parameters estimated: those with a random-walk deviation
         self.theta = tuple(n for n, _ in cfg.sigma_theta)
+        #: name -> (centre, deviation) of each estimated parameter's prior
+        #: (those the fit report gives a standard error), and their bounds
+        self.priors, self.bounds = self._parameter_priors()
         self._bias_out = 0.0
         self.dryer_cfg = dryer_cfg
         self.m = self._build()
@@ -201,6 +226,13 @@ class MHE:
         self.time = 0.0         # absolute time of the window end
         self._started = False
 
+    def _parameter_priors(self) -> tuple[dict, dict]:
+        """Centre and deviation of each estimated parameter's prior, and its bounds."""
+        cfg = self.cfg
+        # the controller's values are the centres: an override moves the prior too
+        return parameter_priors(self.params.dryer, self.theta, cfg.fit_report, cfg.prior_scale,
+                                cfg.bound_std, cfg.bound_ratio)
+
     def _build(self):
         cfg = self.cfg
         m = pyo.ConcreteModel(name="mhe")
@@ -226,6 +258,12 @@ class MHE:
             d.X0[t].unfix()
         for n in self.theta:
             getattr(d, n).unfix()
+            b = self.bounds.get(n)
+            if b is not None:
+                # inside the model's own bounds (e.g. tau >= 1 s)
+                v = getattr(d, n)
+                v.setlb(max(b.lower, v.lb if v.lb is not None else -np.inf))
+                v.setub(min(b.upper, v.ub if v.ub is not None else np.inf))
         if cfg.bias:
             for t in m.time:
                 d.X_bias[t].unfix()
@@ -249,6 +287,10 @@ class MHE:
             + ((d.X0[ends[0]] / u.percent - m.prior["X0"]) / cfg.sigma_X0) ** 2
             + sum(((getattr(d, n) / u.get_units(getattr(d, n)) - m.prior[n]) / sth[n]) ** 2
                   for n in self.theta)))
+        # the fit's prior: a constant centre, so the walk reverts to the fit
+        m.cost_prior = pyo.Expression(expr=sum(
+            ((getattr(d, n) / u.get_units(getattr(d, n)) - c) / s) ** 2
+            for n, (c, s) in self.priors.items()))
         m.cost_dX0 = pyo.Expression(expr=sum(
             ((d.X0[ends[j]] - d.X0[ends[j - 1]]) / u.percent / cfg.sigma_dX0) ** 2
             for j in range(1, len(ends))) if cfg.X0_per_sample else 0.0)
@@ -256,7 +298,8 @@ class MHE:
             ((d.X_bias[ends[0]] / u.percent - m.prior["X_bias"]) / cfg.sigma_bias0) ** 2
             + sum(((d.X_bias[ends[j]] - d.X_bias[ends[j - 1]]) / u.percent / cfg.sigma_dbias) ** 2
                   for j in range(1, len(ends)))) if cfg.bias else 0.0)
-        m.obj = pyo.Objective(expr=m.cost_meas + m.cost_arrival + m.cost_dX0 + m.cost_bias)
+        m.obj = pyo.Objective(expr=m.cost_meas + m.cost_arrival + m.cost_prior + m.cost_dX0
+                              + m.cost_bias)
         return m
 
     # ------------------------------------------------------------------
