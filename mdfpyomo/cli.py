@@ -418,7 +418,8 @@ def _run_tuning(args, params, comp, controller, methods) -> int:
         n_points=tuning.DEFAULT_POINTS if args.points is None else args.points,
         seeds=args.seeds or tuning.DEFAULT_SEEDS,
         variants=tuple(args.variants or tuning.DEFAULT_VARIANTS),
-        duration=args.duration or tuning.DEFAULT_DURATION, lhs_seed=args.lhs_seed, space=space,
+        duration=args.duration or tuning.DEFAULT_DURATION, scenario=args.scenario,
+        lhs_seed=args.lhs_seed, space=space,
         workers=args.workers, scheduler=args.scheduler,
         progress=lambda line: print(line, flush=True), controller=controller)
     print(Path(args.out, "tuning.md").read_text())
@@ -466,6 +467,9 @@ def _add_study(sub) -> None:
     p.add_argument("--points", type=int, default=None, metavar="N",
                    help="tuning only: Latin-hypercube points per method besides the default "
                         "(default 8)")
+    p.add_argument("--scenario", choices=("steps", "noise", "noise-paper"), default="steps",
+                   help="tuning only: the test every point runs (default steps; the others "
+                        "are Table II's)")
     p.add_argument("--lhs-seed", type=int, default=0, metavar="N",
                    help="tuning only: the Latin hypercube's seed (default 0)")
     p.add_argument("--space", action="append", default=[], metavar="NAME=LO:HI[:log]",
@@ -526,9 +530,9 @@ def _run_study(args) -> int:
         return _run_robustness(args, params, comp, controller, methods)
     if args.table == "tuning":
         return _run_tuning(args, params, comp, controller, methods)
-    if args.variants or args.space or args.points is not None:
-        raise UsageError("--variants, --space and --points apply to the robustness or tuning "
-                         "study only")
+    if args.variants or args.space or args.points is not None or args.scenario != "steps":
+        raise UsageError("--variants, --space, --points and --scenario apply to the robustness "
+                         "or tuning study only")
     try:
         check_methods(args.table, methods)
     except ValueError as exc:

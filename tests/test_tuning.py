@@ -150,6 +150,14 @@ def test_points_are_paired_means_and_the_suggestion_keeps_the_ise():
     p = points_frame(pd.DataFrame([r for r in rows if r["point"] != "p03"])).set_index("point")
     assert list(p.index[p["on_front"]]) == ["default", "p01", "p02"]
     assert list(p.index[p["suggested"]]) == ["p01"]
+    # another model on which p01 costs 6 % ISE (> 5 %): the default stays the suggestion
+    other = [{**r, "variant": "tau x1.5", "ISE": r["ISE"] * (1.06 if r["point"] == "p01" else 1)}
+             for r in rows if r["point"] != "p03"]
+    p = points_frame(pd.DataFrame([r for r in rows if r["point"] != "p03"] + other))
+    p = p.set_index("point")
+    assert p.loc["p01", "ISE@tau x1.5"] == pytest.approx(1.06 * 100.5)
+    assert p.loc["p01", "ISE@fitted"] == pytest.approx(100.5)
+    assert list(p.index[p["suggested"]]) == ["default"]
 
 
 def _finished(folder, spec, ise, a_c):

@@ -35,7 +35,11 @@ can set (w_u the NMPC's own), with the least wear index
 
     wear = (travel / travel_default + reversals / reversals_default) / 2
 
-whose mean ISE is at most ``ise_tol_pct`` % above the default's.
+whose mean ISE over the first variant's contexts (the model the defaults
+are for: ``fitted`` unless told) is at most ``ise_tol_pct`` % above the
+default's there, and at most ``robust_tol_pct`` % above it on every other
+variant.  ``points.csv`` also has each variant's mean ISE, travel and
+reversals (``ISE@VARIANT``, ...).
 
 Files in OUT: ``pareto.csv`` (one row per run: settings, seed, model
 variant, ISE, travel, reversals, moves, NMPC step time), ``points.csv``
@@ -247,7 +251,8 @@ def run_tuning(out: str | Path, params: str | Path, compensation, methods=DEFAUL
                variants=DEFAULT_VARIANTS, duration: float | None = DEFAULT_DURATION,
                scenario: str = "steps", lhs_seed: int = 0, space: dict | None = None,
                workers: int | None = None, scheduler: str | None = None, progress=print,
-               controller: dict | None = None, ise_tol_pct: float = 1.0) -> dict:
+               controller: dict | None = None, ise_tol_pct: float = 1.0,
+               robust_tol_pct: float = 5.0) -> dict:
     """Run the study, write its files (module docstring); returns the summary (study.json).
 
     Parameters
@@ -265,7 +270,9 @@ def run_tuning(out: str | Path, params: str | Path, compensation, methods=DEFAUL
     space : {setting: Dim} replacing dimensions of :data:`SPACES`.
     workers, scheduler, progress : as :func:`mdfpyomo.loop.tables.run_table`.
     controller : extra spec keys of every run (``f_s``, ``estimator``).
-    ise_tol_pct : the suggestion's allowance on the mean ISE over the default's, %.
+    ise_tol_pct : the suggestion's allowance on the first variant's mean ISE over the
+        default's, %.
+    robust_tol_pct : its allowance on every other variant's, %.
     """
     from mdfpyomo.loop.tables import execute_runs
 
@@ -277,11 +284,11 @@ def run_tuning(out: str | Path, params: str | Path, compensation, methods=DEFAUL
     results, summary = execute_runs("tuning", specs, lambda s: run_folder(out, s), workers,
                                     scheduler, progress)
     runs = pareto_frame(specs, results)
-    points = points_frame(runs, ise_tol_pct)
+    points = points_frame(runs, ise_tol_pct, robust_tol_pct)
     summary.update({"table": "tuning", "methods": list(methods), "points": n_points,
                     "seeds": seeds, "variants": list(variants), "duration_s": duration,
                     "scenario": scenario, "lhs_seed": lhs_seed, "params": str(params),
-                    "ise_tol_pct": ise_tol_pct,
+                    "ise_tol_pct": ise_tol_pct, "robust_tol_pct": robust_tol_pct,
                     "space": {m: {k: dataclasses.asdict(d) for k, d in
                                   method_space(m, space).items()} for m in methods}})
     write_tuning(runs, points, summary, out)
@@ -309,7 +316,8 @@ def pareto_frame(specs: list[dict], results: dict) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["method", "point", *SETTING_COLUMNS, *RUN_COLUMNS])
 
 
-def points_frame(runs: pd.DataFrame, ise_tol_pct: float = 1.0) -> pd.DataFrame:
+def points_frame(runs: pd.DataFrame, ise_tol_pct: float = 1.0,
+                 robust_tol_pct: float = 5.0) -> pd.DataFrame:
     """Per method and point: the means over its contexts, the change against the default
     (%), ``on_front`` and ``suggested`` (module docstring)."""
     from mdfpyomo.control.nmpc_config import NMPCConfig
@@ -326,10 +334,18 @@ def points_frame(runs: pd.DataFrame, ise_tol_pct: float = 1.0) -> pd.DataFrame:
             ref = float(d[k].iloc[0]) if len(d) else np.nan
             p[f"{k}_vs_default_pct"] = 100.0 * (p[k] / ref - 1.0) if ref else np.nan
         p["on_front"] = non_dominated(p[list(OBJECTIVES)].to_numpy(dtype=float))
+        variants = list(dict.fromkeys(g["variant"]))
+        within = pd.Series(True, index=p.index)
+        for j, v in enumerate(variants):
+            gv = g[g["variant"] == v].groupby("point", sort=False)[list(OBJECTIVES)].mean()
+            for k in OBJECTIVES:
+                p[f"{k}@{v}"] = p["point"].map(gv[k])
+            ref = p.loc[p["point"] == "default", f"ISE@{v}"]
+            change = 100.0 * (p[f"ISE@{v}"] / float(ref.iloc[0]) - 1.0) if len(ref) else np.nan
+            within &= change <= (ise_tol_pct if j == 0 else robust_tol_pct)
         settable = np.isclose(p["w_u"].astype(float), NMPCConfig().w_u)
         index = (p["travel_vs_default_pct"] + p["reversals_vs_default_pct"]) / 2.0
-        ok = (p["on_front"] & settable & (p["ISE_vs_default_pct"] <= ise_tol_pct)
-              & np.isfinite(index))
+        ok = p["on_front"] & settable & within & np.isfinite(index)
         p["wear_vs_default_pct"] = index
         p["suggested"] = False
         if ok.any():
@@ -379,11 +395,14 @@ def markdown(points: pd.DataFrame, summary: dict) -> str:
         if len(pick):
             r = pick.iloc[0]
             lines.append(f"Suggested (the least wear on the front within "
-                         f"{summary['ise_tol_pct']:g} % of the default's ISE, w_u the NMPC's): "
+                         f"{summary['ise_tol_pct']:g} % of the default's ISE on "
+                         f"{summary['variants'][0]} and {summary['robust_tol_pct']:g} % on "
+                         f"the other models, w_u the NMPC's): "
                          f"{r['point']}, " + ", ".join(f"{k} = {r[k]:g}" for k in names) + ".")
         else:
-            lines.append(f"No front point other than those with another w_u is within "
-                         f"{summary['ise_tol_pct']:g} % of the default's ISE with less wear.")
+            lines.append("No front point with the NMPC's w_u keeps the default's ISE "
+                         f"within {summary['ise_tol_pct']:g} % on {summary['variants'][0]} "
+                         f"and {summary['robust_tol_pct']:g} % on the other models.")
         lines.append("")
     lines += [f"{summary['runs']} runs ({summary['ran']} run now), wall time "
               f"{summary['wall_s']:.0f} s on {summary['workers'] or 1} worker(s): "
