@@ -83,7 +83,7 @@ def test_the_fit_prior_holds_tau_where_the_walk_alone_drifts_to_its_bound():
     assert r_free.estimates["tau"] < 1.01
     held, r_held = _run_mhe(MHEConfig(N=8, sigma_theta=WALK, prior_scale=1.0))
     assert abs(r_held.estimates["tau"] - tau_fit.value) < 2.0 * tau_fit.std
-    # the default's weaker prior (3 std) gives way further, but its bounds hold
+    # the default's weaker prior (2 std) gives way further, but its bounds hold
     dflt, r_dflt = _run_mhe(MHEConfig(N=8, sigma_theta=WALK))
     b = dflt.bounds["tau"]
     assert b.lower == pytest.approx(tau_fit.value / 2.0)      # the ratio bound cuts

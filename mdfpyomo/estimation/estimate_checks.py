@@ -8,7 +8,8 @@ times (``events_s``) and the run's spec (``run``: parameter file,
 overrides, estimator).  Three checks per run:
 
 1. ``tau``: tau_hat stays within [0.5, 2] x the fitted tau (the fit
-   report's estimate) at every sample;
+   report's estimate) at every sample, to a relative 1e-6 (an estimate on
+   the MHE's ratio bound, which is that range, may end 1e-8 outside it);
 2. ``bounds``: no estimated parameter sits at one of its MHE bounds for
    more than 10 samples (in total).  The bounds are recomputed as the MHE
    made them (:func:`mdfpyomo.estimation.priors.parameter_priors` with the
@@ -42,6 +43,8 @@ from mdfpyomo.estimation.priors import Bounds, parameter_priors, read_fit_priors
 
 #: tau_hat must stay within these multiples of the fitted tau.
 TAU_RANGE = (0.5, 2.0)
+#: Relative slack of the tau range (Ipopt's relaxed bounds end within ~1e-8 of it).
+RANGE_TOL = 1e-6
 #: Samples an estimate may sit at a bound.
 MAX_AT_BOUND = 10
 #: |X0_hat - X0_true| at each window's end, points.
@@ -128,7 +131,9 @@ def check_timeseries(ts: pd.DataFrame, events, bounds: dict, tau_fit: float,
     name : the run's label.
     """
     tau = ts["tau_hat"].to_numpy(float)
-    tau_ok = bool(np.all((tau >= TAU_RANGE[0] * tau_fit) & (tau <= TAU_RANGE[1] * tau_fit)))
+    # Ipopt may end a bound's width (bound_relax_factor 1e-8) outside it
+    lo, hi = TAU_RANGE[0] * tau_fit * (1 - RANGE_TOL), TAU_RANGE[1] * tau_fit * (1 + RANGE_TOL)
+    tau_ok = bool(np.all((tau >= lo) & (tau <= hi)))
     at = {}
     for n, b in bounds.items():
         col = ESTIMATE_COLUMNS.get(n)

@@ -139,7 +139,7 @@ class MHEConfig:
     sigma_dbias: float = 0.05
     bias_filter_s: float = 0.0
     fit_report: str | None = str(DEFAULT_FIT_REPORT)
-    prior_scale: float = 3.0
+    prior_scale: float = 2.0
     bound_std: float = 10.0
     bound_ratio: float = 2.0
 
