@@ -68,6 +68,8 @@ import numpy as np
 from scipy.stats import chi2
 
 from mdfpyomo.estimation.hac import andrews_bandwidth, long_run_sum
+from mdfpyomo.loopid.kind import select_kind
+from mdfpyomo.loopid.load_score import load_score
 from mdfpyomo.loopid.model import disturbance_basis, oscillation_frequency, response, stick_slip
 from mdfpyomo.loopid.reader import LoopLog
 
@@ -111,8 +113,11 @@ class IdentConfig:
         AR(1) whitening).
     process : ``auto`` (by the tag's kind letter, L -> integrating, else by fit),
         ``fopdt`` or ``integrating``.
-    select : how a loop of unknown kind gets its process: ``stiction``, the lower BIC
-        of the two fits with stiction, or ``linear``, that of the fits without
+    select : how a loop of unknown kind gets its process: ``load`` (the default), both
+        kinds fitted with stiction and then judged by output-error models with one
+        ARIMA-type noise family and a load at the valve through each process
+        (:mod:`mdfpyomo.loopid.kind`); ``stiction``, the lower BIC of the two fits with
+        stiction themselves; or ``linear``, that of the fits without
         (:func:`select_process`; measured in docs/stiction-id.md).
     load_terms : cosines of the slow-load basis shared by the fits with and without
         stiction (:func:`mdfpyomo.loopid.model.disturbance_basis`; 0, the default: none;
@@ -125,6 +130,10 @@ class IdentConfig:
     hac : widen the f_s interval by what the residuals show (the likelihood ratio
         deflated by the Newey-West inflation of the loss differences,
         :func:`hac_interval`).
+    load_check : on a loop found sticky, the score under a drifting-load model
+        (:mod:`mdfpyomo.loopid.load_score`): ``off`` (the default), ``report``
+        (``Identification.score_load``), or ``veto`` (the score becomes the lower of
+        the two).
     """
 
     n_fs: int = 240
@@ -141,12 +150,13 @@ class IdentConfig:
     refine: str = "gdp"
     ar_pv: int = 2
     process: str = "auto"
-    select: str = "stiction"
+    select: str = "load"
     load_terms: int = 0
     oscillation: bool = True
     two_parameter: bool = True
     fd_ratios: tuple = (0.25, 0.5, 0.75)
     hac: bool = True
+    load_check: str = "off"
 
     def threshold_of(self, process: str) -> float:
         """The detection threshold for a loop with ``process`` (a PROCESS_KINDS name)."""
@@ -155,8 +165,10 @@ class IdentConfig:
     def __post_init__(self):
         if self.process not in ("auto",) + PROCESS_KINDS:
             raise ValueError(f"unknown process {self.process!r}")
-        if self.select not in ("stiction", "linear"):
+        if self.select not in ("load", "stiction", "linear"):
             raise ValueError(f"unknown process selection {self.select!r}")
+        if self.load_check not in ("off", "report", "veto"):
+            raise ValueError(f"unknown load_check {self.load_check!r}; use off, report, veto")
         if self.refine not in REFINEMENTS:
             raise ValueError(f"unknown refinement {self.refine!r}; use {', '.join(REFINEMENTS)}")
 
@@ -197,6 +209,8 @@ class Identification:
     load : peak-to-peak of the fitted slow load (the cosines of D), PV units.
     osc_amp, osc_period : amplitude (PV units) and period (s) of the fitted
         oscillation term (0 and inf without one).
+    score_load : the score under the drifting-load model (``IdentConfig.load_check``;
+        nan where it was not computed).
     """
 
     process: str
@@ -229,6 +243,7 @@ class Identification:
     load: float = 0.0
     osc_amp: float = 0.0
     osc_period: float = math.inf
+    score_load: float = math.nan
 
 
 def op_span(op: np.ndarray) -> tuple[float, float]:
@@ -467,19 +482,24 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
         return fk, pk, _from_profile(pk, fk, k, span, cfg)
 
     if kind == "by-fit":
-        # both processes with stiction; the lower BIC of the fits with stiction
-        # (the integrator's c1 costs ln N): a sticky loop's linear fits can
-        # prefer the wrong process (docs/stiction-id.md)
+        # both processes with stiction, then the kind by a model that judges them with
+        # one disturbance family (select="load", mdfpyomo.loopid.kind), or by the lower
+        # BIC of these fits themselves (select="stiction"; the FOPDT's ARX part nests
+        # the integrator there: docs/stiction-id.md)
         fits = {k: identify_as(k) for k in PROCESS_KINDS}
-        # judged at each one's f_s without the disturbance basis: its slow cosines
-        # let an integrator follow a self-regulating loop (measured: 3 of 9 FOPDT
-        # loops with a drifting load taken for integrators with them, docs/stiction-id.md)
-        bic = {}
-        for k, (_, _, r) in fits.items():
-            sse_k = _Fitter(u, y, log.ts, k, cfg).best(r.params["f_s"])[0]
-            bic[k] = r.n * math.log(max(sse_k, 1e-300)) + (math.log(r.n)
-                                                           if k == "integrating" else 0.0)
-        kind = min(PROCESS_KINDS, key=bic.get)
+        if cfg.select == "load":
+            kind, _ = select_kind(y, {k: r.x_sim for k, (_, _, r) in fits.items()}, log.ts,
+                                  cfg.lags, cfg.delays, omega)
+        else:
+            # judged at each one's f_s without the disturbance basis: its slow cosines
+            # let an integrator follow a self-regulating loop (measured: 3 of 9 FOPDT
+            # loops with a drifting load taken for integrators with them)
+            bic = {}
+            for k, (_, _, r) in fits.items():
+                sse_k = _Fitter(u, y, log.ts, k, cfg).best(r.params["f_s"])[0]
+                bic[k] = r.n * math.log(max(sse_k, 1e-300)) + (
+                    math.log(r.n) if k == "integrating" else 0.0)
+            kind = min(PROCESS_KINDS, key=bic.get)
         fitter, prof, res = fits[kind]
     else:
         fitter, prof, res = identify_as(kind)
@@ -504,6 +524,14 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
             res.notes = notes
             if res.f_s != grid_f_s:
                 res.method = f"grid+{cfg.refine}"
+    if cfg.load_check != "off" and res.sticky and math.isfinite(res.score):
+        # model (1) against "a healthy valve plus a drifting load" (load_score.py);
+        # "veto" lets it clear the loop (measured in docs/stiction-id.md: it clears
+        # clean loops with a load and also real sticky logs, so it is not the default)
+        res.score_load = load_score(fitter, prof, kind, cfg, omega)[0]
+        if cfg.load_check == "veto":
+            res.score = min(res.score, res.score_load)
+            res.sticky = res.score > cfg.threshold_of(kind)
     if cfg.hac:
         _widen(res, prof, fitter, span, cfg)
     res.f_s_model1, res.S, res.J = res.f_s, res.f_s, res.f_s
