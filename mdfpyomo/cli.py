@@ -202,6 +202,11 @@ def _add_loop(sub) -> None:
                         "`mdfpyomo stiction LOG --write-model` writes (docs/own-process.md)")
     _add_compensation_options(p)
     _add_estimator(p)
+    p.add_argument("--fit-report", metavar="FIT.json", type=input_file("fit report"),
+                   default=None,
+                   help="the report of the fit behind --params (`fit --out`): its standard "
+                        "errors weight the MHE's parameter priors and bounds (default: "
+                        "data/parameters/fitted_pde.fit.json; docs/estimation.md section 4)")
     p.add_argument("--scenario", choices=("steps", "noise", "noise-paper"), default="steps",
                    help="disturbance scenario of the plant (default: steps)")
     p.add_argument("--duration", type=number, default=None, metavar="S",
@@ -275,11 +280,16 @@ def _run_loop(args) -> int:
     params = with_overrides(load_parameters(args.params or DEFAULT_CONTROLLER_PARAMS), controller)
     _check_tanh(args, params)
     from mdfpyomo.estimation.mhe import MHEConfig
+    from mdfpyomo.estimation.priors import read_fit_priors
 
+    mhe = MHEConfig.named(args.estimator)
+    if args.fit_report:
+        read_fit_priors(args.fit_report)  # a bad report: one line, before the loop starts
+        mhe = dataclasses.replace(mhe, fit_report=str(args.fit_report))
     cfg = LoopConfig(method=args.method, scenario=args.scenario, duration=args.duration,
                      seed=args.seed, progress=not args.quiet, faults=faults, fault_sizes=sizes,
                      compensation=comp, mip=_mip_config(args), tanh_tau=args.tanh_tau,
-                     mhe=MHEConfig.named(args.estimator))
+                     mhe=mhe)
     result = run_loop(cfg, params)
     out = write_run(result, args.out, title=f"{args.method}, {args.scenario}")
     m = result.metrics

@@ -117,3 +117,15 @@ def test_the_checks_on_hand_made_series(tmp_path):
     bad.to_csv(run / "timeseries.csv", index=False)
     (run / "metrics.json").write_text(json.dumps({"events_s": [300.0], "run": {}}))
     assert main([str(tmp_path)]) == 1
+
+
+def test_loop_refuses_a_bad_fit_report_in_one_line(tmp_path, capsys):
+    from mdfpyomo.cli import main
+
+    bad = tmp_path / "fit.json"
+    bad.write_text(json.dumps({"rmse": {}}))
+    rc = main(["loop", "--fit-report", str(bad), "--duration", "10", "--out",
+               str(tmp_path / "run")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and "fit.json: not a fit report" in err[0]
+    assert not (tmp_path / "run" / "metrics.json").exists()
