@@ -199,6 +199,8 @@ class CasadiEvaluator:
     c_lb, c_ub : the constraint bounds (Pyomo's, see the module doc).
     jac_rows, jac_cols, hess_rows, hess_cols : the structures, in the order
         of the evaluated nonzeros (Hessian: lower triangle).
+    symbolic : ``{"x", "p", "f", "g"}``, the SX symbols and the translated
+        objective and constraints (for ``casadi.nlpsol``, say).
     """
 
     def __init__(self, nlp, held_idx):
@@ -236,6 +238,7 @@ class CasadiEvaluator:
         # c from 33 307 to 14 050 instructions and the Hessian from 121 060
         # to 42 448 (the CasADi peer's: 20 588 and 60 983)
         f, g = ca.cse(f), ca.cse(g)
+        self.symbolic = {"x": x, "p": p, "f": f, "g": g}
         self.c_lb, self.c_ub = np.array(lb), np.array(ub)
         lam = ca.SX.sym("lam", g.shape[0])
         sigma = ca.SX.sym("sigma")
