@@ -261,6 +261,35 @@ class KeptNLP:
         else:
             self._cb = _Callbacks(self.nlp)
             self._free = None
+        self._problem, self._problem_options = None, ()  # see _problem_for
+
+    def _problem_for(self, x0, lb, ub, options: dict):
+        """The ``cyipopt.Problem`` of this solve: new, or the last one again.
+
+        With CasADi the bounds Ipopt sees never change (the held numbers are
+        parameters), so one Problem serves every solve (a new one cost
+        0.07 s of 1.49 s of CPU over the NMPC's 59 warm solves: Ipopt's
+        application and its options registered again).  A new one is made
+        where the last cannot give the same solve: on PyNumero (the bounds
+        hold the new numbers), for a cold start after warm ones (Ipopt keeps
+        options once set: the warm-start ones), and when an option set
+        before is no longer asked for.
+        """
+        if self._free is None:
+            return cyipopt.Problem(n=len(x0), m=len(self._gl), problem_obj=self._cb, lb=lb,
+                                   ub=ub, cl=self._gl, cu=self._gu)
+        if self._problem is not None and not set(self._problem_options) <= set(options):
+            self._drop_problem()
+        if self._problem is None:
+            self._problem = cyipopt.Problem(n=len(x0), m=len(self._gl), problem_obj=self._cb,
+                                            lb=lb, ub=ub, cl=self._gl, cu=self._gu)
+        self._problem_options = tuple(options)
+        return self._problem
+
+    def _drop_problem(self) -> None:
+        if self._free is not None and self._problem is not None:
+            self._problem.close()
+        self._problem, self._problem_options = None, ()
 
     def primal_indices(self, variables) -> np.ndarray:
         """Positions of Pyomo VarData objects in the NLP's primal vector."""
@@ -301,8 +330,6 @@ class KeptNLP:
             x0, lb, ub = x_full[self._free], lb[self._free], ub[self._free]
         cb = self._cb
         cb.eval_s, cb.iterations = 0.0, 0
-        problem = cyipopt.Problem(n=len(x0), m=len(self._gl), problem_obj=cb, lb=lb, ub=ub,
-                                  cl=self._gl, cu=self._gu)
         options = with_ordering(self.options)
         # lists: cyipopt < 1.7 compares the multipliers with [] ("none given")
         lagrange, zl, zu = [], [], []
@@ -312,6 +339,7 @@ class KeptNLP:
             options.setdefault("warm_start_bound_push", 1e-6)
             options.setdefault("warm_start_mult_bound_push", 1e-6)
             options.setdefault("mu_init", 1e-4)
+        problem = self._problem_for(x0, lb, ub, options)
         for k, v in options.items():
             problem.add_option(k, v)
         t_ipopt = time.perf_counter()
@@ -320,6 +348,7 @@ class KeptNLP:
             status, message = int(info["status"]), info["status_msg"]
         except Exception as exc:  # an evaluation error inside Ipopt is a failed solve
             x, info, status, message = x0, None, -100, f"{type(exc).__name__}: {exc}"
+            self._drop_problem()  # cyipopt keeps the exception: never re-use it
         ipopt_s = time.perf_counter() - t_ipopt
         if isinstance(message, bytes):
             message = message.decode()
@@ -337,7 +366,8 @@ class KeptNLP:
                     v.set_value(val, skip_validation=True)
         else:
             self._duals = None
-        problem.close()
+        if self._free is None:
+            problem.close()
         return SolveStats(success=success, status=status, message=str(message),
                           iterations=cb.iterations, wall_s=time.perf_counter() - t_start,
                           ipopt_s=ipopt_s, objective=objective, eval_s=cb.eval_s)
