@@ -93,3 +93,24 @@ def test_the_nmpc_and_mhe_nlps_agree_with_pynumero():
             y = rng.standard_normal(kept.nlp.n_constraints())
             worst = agreement(kept.nlp, kept._casadi, x, y, obj_factor=0.7)
             assert max(worst.values()) < 1e-12, worst
+
+
+def test_a_cold_start_after_warm_ones_is_a_fresh_solve():
+    # one cyipopt.Problem serves the solves; a cold one after warm ones must
+    # not keep the warm-start options Ipopt holds once set (mu_init 1e-4, say)
+    options = {"tol": 1e-10, "print_level": 0, "sb": "yes"}
+    m = _model()
+    kept = KeptNLP(m, [m.p], options=options, evaluator="casadi")
+    assert kept.solve().success
+    m.p.set_value(0.8)
+    assert kept.solve().success
+    start = kept.read_primals()
+    start[kept.primal_indices([m.x[1]])] = 3.0  # away from the optimum
+    kept.forget_duals()
+    again = kept.solve(start)
+    m2 = _model()
+    fresh = KeptNLP(m2, [m2.p], options=options, evaluator="casadi")
+    first = fresh.solve(start)
+    assert again.success and first.success
+    assert again.iterations == first.iterations
+    assert again.objective == pytest.approx(first.objective, rel=1e-12)
