@@ -9,9 +9,9 @@ Every Ipopt solve of the package (through :func:`ipopt`, :func:`solve`,
 parmest) takes its options through :func:`with_ordering`: on a build that
 links METIS, MUMPS with an explicit fill-reducing ordering that is not METIS
 (:data:`MUMPS_ORDERING`); on cyipopt-wheels, whose MUMPS has no METIS, the
-options as they are (the default build, whose numbers the dryer's tables are).
-The fast Ipopt build (cyipopt compiled against the libipopt inside the casadi
-wheel, scripts/setup.sh) links a MUMPS with METIS 4.0.3, whose licence allows
+options as they are (the fallback build, on which the dryer's tables were
+measured).  The fast Ipopt build (cyipopt compiled against the libipopt inside
+the casadi wheel, scripts/setup.sh's default) links a MUMPS with METIS 4.0.3, whose licence allows
 only evaluation outside non-profit research; MUMPS's ordering 5 (METIS) and
 7 (automatic, which may pick METIS) are therefore refused, so METIS is never
 called whichever build is loaded (docs/speed.md, "Ipopt options and builds").
@@ -59,7 +59,7 @@ class SolveError(RuntimeError):
 def metis_linked() -> bool:
     """True unless the cyipopt installed is cyipopt-wheels, whose MUMPS has no METIS.
 
-    The cyipopt sdist that ``IPOPT_BUILD=casadi scripts/setup.sh`` builds
+    The cyipopt sdist that ``scripts/setup.sh`` builds by default
     against the casadi wheel's Ipopt links a MUMPS with METIS 4.0.3.  Any
     other cyipopt is taken as possibly linking METIS too.  Cached: the
     metadata look-up cost 1 ms of every NMPC step, and a process keeps the
