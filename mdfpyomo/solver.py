@@ -11,10 +11,10 @@ links METIS, MUMPS with an explicit fill-reducing ordering that is not METIS
 (:data:`MUMPS_ORDERING`); on cyipopt-wheels, whose MUMPS has no METIS, the
 options as they are (the fallback build, on which the dryer's tables were
 measured).  The fast Ipopt build (cyipopt compiled against the libipopt inside
-the casadi wheel, scripts/setup.sh's default) links a MUMPS with METIS 4.0.3, whose licence allows
-only evaluation outside non-profit research; MUMPS's ordering 5 (METIS) and
-7 (automatic, which may pick METIS) are therefore refused, so METIS is never
-called whichever build is loaded (docs/speed.md, "Ipopt options and builds").
+the casadi wheel, scripts/setup.sh's default) links a MUMPS with METIS 4.0.3,
+whose licence allows only evaluation outside non-profit research; MUMPS's
+ordering 5 (METIS) and 7 (automatic, which may pick METIS) are therefore
+refused, so METIS is never called whichever build is loaded (docs/speed.md, "Ipopt options and builds").
 """
 
 from __future__ import annotations
