@@ -14,11 +14,13 @@ doctor: setup
 demo: doctor
 	$(PY) studies/closed_loop/run.py --out results/closed_loop
 
+# two pytest-xdist processes, each test file on one of them (its module-scoped
+# set-ups are built once); plain `.venv/bin/pytest` runs in one process
 test: doctor
-	.venv/bin/pytest -q
+	.venv/bin/pytest -q -n 2 --dist loadscope
 
 test-slow: setup
-	.venv/bin/pytest -q -m slow
+	.venv/bin/pytest -q -m slow -n 2 --dist loadscope
 
 open-loop: setup
 	$(PY) studies/open_loop/run.py --out results/open_loop

@@ -21,12 +21,15 @@ from mdfpyomo.plant.steady_memo import ENV as STEADY_MEMO_ENV
 
 
 def pytest_configure(config):
+    if os.environ.get("PYTEST_XDIST_WORKER") and os.environ.get(STEADY_MEMO_ENV):
+        return  # a pytest-xdist worker: the folder its controller made (inherited)
     config._steady_memo = tempfile.mkdtemp(prefix="mdfpyomo-steady-")
     os.environ[STEADY_MEMO_ENV] = config._steady_memo
 
 
 def pytest_unconfigure(config):
-    shutil.rmtree(getattr(config, "_steady_memo", ""), ignore_errors=True)
+    if getattr(config, "_steady_memo", None):
+        shutil.rmtree(config._steady_memo, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

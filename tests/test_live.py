@@ -135,11 +135,15 @@ async def _start_server(cfg, pki, start_flaps=(13.2, 12.0)):
     plant = ServedPlant(cfg.plant, cfg.scenario, cfg.seed, cfg.actuator, None, start_flaps)
     server = PlantServer(cfg, plant, pki)
     task = asyncio.ensure_future(server.run())
-    for _ in range(200):
+    # a generous wait, not a measurement: the server first finds the plant's resting
+    # point, which takes long on a loaded machine
+    for _ in range(1200):
         if (cfg.out / "endpoint.txt").exists():
             return server, task
+        if task.done():
+            task.result()  # the server's own error, not a timeout
         await asyncio.sleep(0.05)
-    raise AssertionError("the server did not start")
+    raise AssertionError("the server did not start within 60 s")
 
 
 def test_an_anonymous_or_unauthorised_write_is_refused(tmp_path, pki):

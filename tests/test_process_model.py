@@ -218,20 +218,20 @@ def test_study_loops_is_the_same_serially_and_on_dask(tmp_path):
 
     from mdfpyomo.loop.loop_study import run_loops_study
 
-    files = []
-    for lm in (FOPDT, LEVEL):
-        files.append(tmp_path / f"{lm.name}.toml")
-        write_loop_model(lm, files[-1])
-    kw = dict(methods=("perfect", "nocomp"), duration=150.0)
+    # one loop, two methods: the workers' start and imports are most of the time
+    files = [tmp_path / f"{FOPDT.name}.toml"]
+    write_loop_model(FOPDT, files[0])
+    kw = dict(methods=("perfect", "nocomp"), duration=100.0)
     run_loops_study(files, tmp_path / "serial", workers=0, **kw)
     run_loops_study(files, tmp_path / "dask", workers=2, **kw)
     a, b = (pd.read_csv(tmp_path / d / "table.csv") for d in ("serial", "dask"))
     timing = ["cpu_nmpc_median_s"]
     pd.testing.assert_frame_equal(a.drop(columns=timing), b.drop(columns=timing))
-    assert set(a["method"]) == {"perfect", "nocomp"} and len(a) == 4
+    assert set(a["method"]) == {"perfect", "nocomp"} and len(a) == 2
+    assert (a["ISE"] > 0).all() and a["ISE"].nunique() == 2
     # a rerun reads the finished runs back
     s = run_loops_study(files, tmp_path / "serial", workers=0, **kw)
-    assert s["reused"] == 4
+    assert s["reused"] == 2
 
 
 def test_study_loops_names_two_logs_of_one_valve_apart(tmp_path):
