@@ -32,7 +32,13 @@ import pandas as pd
 
 from mdfpyomo.loopid.identify import IdentConfig, identify
 from mdfpyomo.loopid.reader import read_loop
-from mdfpyomo.loopid.synthetic import KINDS, SCENARIOS, random_loop, simulate_loop, write_loop_csv
+from mdfpyomo.loopid.synthetic import (
+    KINDS,
+    SCENARIOS,
+    random_loop,
+    simulate_loop,
+    write_loop_csv,
+)
 
 F_S = (0.0, 0.0, 0.5, 2.0)
 NOISE = (0.05, 0.2, 0.5)

@@ -114,9 +114,32 @@ def test_auc_closed_form():
     assert auc([1, 1, np.nan, 0], [1, 0, 1, 0]) == pytest.approx(0.375)
 
 
-# integrating: slow (9 s of CPU); test_plain_csv_process_is_chosen_with_stiction recovers
-# an integrating loop's f_s by default
-@pytest.mark.parametrize("kind", ["fopdt", pytest.param("integrating", marks=pytest.mark.slow)])
+@pytest.fixture(scope="module")
+def sticky_fopdt(tmp_path_factory):
+    """A sticky FOPDT loop (f_s 1 %, seed 0) and its identification with the defaults
+    (the MILP refinement, He's model tried, the widened interval), shared by the tests
+    that read it: one identification instead of one per test."""
+    path = tmp_path_factory.mktemp("sticky") / "fopdt_1.csv"
+    write_loop_csv(simulate_loop(random_loop("fopdt", 1.0, 0.2, 0)), path)
+    log = read_loop(path)
+    return log, identify(log, IdentConfig(process="fopdt"))
+
+
+def test_known_f_s_is_recovered_with_the_defaults(sticky_fopdt):
+    # the kind given, as a tag's letter gives it; the MILP ran (a detected loop) and
+    # He's model, tried on it, lost the BIC to model (1), the valve's own
+    _, r = sticky_fopdt
+    assert r.process == "fopdt" and r.sticky
+    assert abs(r.f_s - 1.0) <= 0.3 and r.f_s_lo <= r.f_s <= r.f_s_hi
+    assert any(note.startswith("gdp f_s") for note in r.notes), r.notes
+    assert r.valve_model == "model1" and r.bic_he >= 0 and r.S == r.J == r.f_s
+
+
+# slow (two loops a kind, the defaults: about 60 s on the loaded machine); the default
+# run recovers f_s in test_known_f_s_is_recovered_with_the_defaults and
+# test_plain_csv_process_is_chosen_with_stiction
+@pytest.mark.slow
+@pytest.mark.parametrize("kind", ["fopdt", "integrating"])
 def test_known_f_s_is_recovered(tmp_path, kind):
     # seeded loops of the synthetic check (random process, tuning and set points); the
     # kind given, as a tag's letter gives it (a plain CSV's kind by fit is checked in
@@ -162,8 +185,10 @@ def test_command_batch_with_bad_files_and_write_params(tmp_path):
     params = tmp_path / "ctrl.toml"
     params.write_text("[dryer]\nK_f = 40.0\n\n[stiction]\nf_s = 0.5\n")
     out = tmp_path / "out"
+    # the kind and no refinement given on the command line (the grid alone: the
+    # refinement and the kind by fit have tests of their own); the options reach identify
     r = _run("stiction", str(good), str(bad), "--out", str(out), "--workers", "0",
-             "--write-params", str(params))
+             "--write-params", str(params), "--process", "fopdt", "--refine", "none")
     assert r.returncode == 0, r.stderr
     err = [line for line in r.stderr.splitlines() if line]
     assert len(err) == 1 and err[0].startswith(f"mdfpyomo: error: {bad}:")
@@ -174,7 +199,11 @@ def test_command_batch_with_bad_files_and_write_params(tmp_path):
     assert abs(row.f_s - 1.0) <= 0.3
     assert df.set_index("file").loc["bad.txt", "kind"] == "error"
     assert (out / "figures" / "good.png").stat().st_size > 10_000
-    assert "bad.txt" in (out / "stiction.md").read_text()
+    md = (out / "stiction.md").read_text()
+    assert "bad.txt" in md
+    # --refine none reached identify: the grid's answer, no MILP note
+    good_row = next(line for line in md.splitlines() if line.startswith("| good.csv |"))
+    assert "| grid |" in good_row and "gdp" not in good_row
     written = tomllib.loads(params.read_text())
     assert written["dryer"]["K_f"] == 40.0
     assert written["stiction"]["f_s"] == pytest.approx(row.f_s, rel=1e-5)
@@ -205,7 +234,7 @@ def test_command_on_a_dask_cluster(tmp_path):
     assert ((df.f_s - 1.0).abs() <= 0.3).all(), df
 
 
-def test_disjunctive_fit_is_model_1_with_f_s_free(tmp_path):
+def test_disjunctive_fit_is_model_1_with_f_s_free(sticky_fopdt):
     # the MILP of gdp_fit over a short window (Gurobi's bundled licence): whatever f_s it
     # picks, its positions are model (1) played from its own start at that f_s, and
     # the grid's slip sequence it started from is no better in its own objective
@@ -216,11 +245,9 @@ def test_disjunctive_fit_is_model_1_with_f_s_free(tmp_path):
     from mdfpyomo.loopid import gdp_fit
     from mdfpyomo.loopid.identify import _Fitter, disturbance_of
 
-    path = tmp_path / "f.csv"
-    write_loop_csv(simulate_loop(random_loop("fopdt", 1.0, 0.2, 0)), path)
-    log = read_loop(path)
-    # the grid's model (1) fit (He's would replace the positions the MILP starts from)
-    res = identify(log, IdentConfig(process="fopdt", refine="none", two_parameter=False))
+    # a model (1) fit of the loop (He's would replace the positions the MILP starts from)
+    log, res = sticky_fopdt
+    assert res.valve_model == "model1"
     D, _ = disturbance_of(log.pv.astype(float), IdentConfig())
     fitter = _Fitter(log.op.astype(float), log.pv.astype(float), log.ts, "fopdt", IdentConfig(),
                      D)
@@ -247,7 +274,8 @@ def test_disjunctive_fit_is_model_1_with_f_s_free(tmp_path):
 
 def test_plain_csv_process_is_chosen_with_stiction(tmp_path):
     # a sticky integrating loop whose fits without stiction prefer a FOPDT (BIC 3987 <
-    # 4000): chosen by the fits with stiction it is an integrator with the right f_s
+    # 4000): judged at each kind's fitted positions with stiction (the default,
+    # select="load", mdfpyomo.loopid.kind) it is an integrator with the right f_s
     path = tmp_path / "i.csv"
     write_loop_csv(simulate_loop(random_loop("integrating", 2.0, 0.5, 0)), path)
     log = read_loop(path)
@@ -327,3 +355,53 @@ def test_he_valve_is_told_from_model_1(tmp_path):
     assert abs(r.S - 3.0) <= 0.3 * 3.0 and abs(r.J - 1.0) <= 0.3
     assert abs(r.f_s - 2.0) <= 0.3 * 2.0 and r.f_s != r.f_s_model1
     assert r.f_s_lo <= r.f_s_lo_profile <= r.f_s <= r.f_s_hi_profile <= r.f_s_hi
+
+
+# --- the process kind of a plain CSV and the drifting load --------------------------
+
+def test_integrator_with_a_slow_load_is_an_integrator():
+    # clean loops with a random-walk load at the valve, positions = OP: the grid fits'
+    # own BIC (select="stiction"'s rule, with f_s = 0) takes this integrator for a FOPDT
+    # (2656 < 2681: its ARX part carries the integration and the load); judged with one
+    # noise family and the load through each process it is an integrator, and a FOPDT
+    # with a load stays a FOPDT
+    import math
+
+    from mdfpyomo.loopid.identify import _Fitter, disturbance_of
+    from mdfpyomo.loopid.kind import select_kind
+
+    cfg = IdentConfig()
+    for kind, sigma_v, seed in (("integrating", 0.2, 0), ("fopdt", 0.05, 2)):
+        df = simulate_loop(random_loop(kind, 0.0, sigma_v, seed, scenario="load"))
+        u, y = df.OP.to_numpy(), df.PV.to_numpy()
+        _, omega = disturbance_of(y, cfg)
+        chosen, bic = select_kind(y, {"fopdt": u, "integrating": u}, 10.0, cfg.lags,
+                                  cfg.delays, omega)
+        assert chosen == kind, bic
+        if kind == "integrating":
+            old = {k: _Fitter(u, y, 10.0, k, cfg).best(0.0)[0] for k in bic}
+            n = len(y) - max(cfg.delays) - 2
+            assert n * math.log(old["fopdt"]) < n * math.log(old["integrating"]) + math.log(n)
+
+
+def test_load_model_prefers_a_healthy_valve_where_the_grid_sees_a_stuck_one():
+    # a clean FOPDT loop with a 3..5 % random-walk load, sigma_v 0.05: the grid's fit
+    # prefers a valve stuck at f_s 7 % (its score there > 6: a false alarm); the
+    # load-at-the-valve model of load_score prefers the healthy valve (OP) by far
+    import math
+
+    from mdfpyomo.loopid.identify import _Fitter, disturbance_of
+    from mdfpyomo.loopid.load_score import LoadProfile
+
+    cfg = IdentConfig()
+    df = simulate_loop(random_loop("fopdt", 0.0, 0.05, 102, scenario="load"))
+    u, y = df.OP.to_numpy(), df.PV.to_numpy()
+    D, omega = disturbance_of(y, cfg)
+    fitter = _Fitter(u, y, 10.0, "fopdt", cfg, D)
+    sse0, _ = fitter.best(0.0)
+    sse7, p7 = fitter.best(6.97)
+    assert 100 * math.log(sse0 / sse7) > THRESHOLD
+    x7 = fitter.positions(6.97, p7["s0"])
+    lp = LoadProfile(y, 10.0, "fopdt", cfg.lags, cfg.delays, omega)
+    lp.choose_configs([u, x7])
+    assert 100 * math.log(lp.sse(u) / lp.sse(x7)) < -10

@@ -54,6 +54,12 @@ two-parameter model (f_s, f_d) (:mod:`mdfpyomo.stiction.two_parameter`) is fitte
 and replaces model (1) if its BIC, N ln SSE + ln N for the extra f_d, is lower
 (:func:`_two_parameter`; f_s is then He's static band).
 
+A loop of unknown kind (a plain CSV) is fitted as both processes with stiction; the
+kind is then chosen by output-error fits with one ARIMA-type noise family and the
+load at the valve through each process (:mod:`mdfpyomo.loopid.kind`), because in the
+fits above the FOPDT's PV lags nest the integrator.  ``load_check`` adds the score
+under a drifting-load model (:mod:`mdfpyomo.loopid.load_score`; opt-in).
+
 A PV that never changes while OP moves is a valve that never slipped
 (:func:`_never_moved`).
 """
@@ -70,7 +76,12 @@ from scipy.stats import chi2
 from mdfpyomo.estimation.hac import andrews_bandwidth, long_run_sum
 from mdfpyomo.loopid.kind import select_kind
 from mdfpyomo.loopid.load_score import load_score
-from mdfpyomo.loopid.model import disturbance_basis, oscillation_frequency, response, stick_slip
+from mdfpyomo.loopid.model import (
+    disturbance_basis,
+    oscillation_frequency,
+    response,
+    stick_slip,
+)
 from mdfpyomo.loopid.reader import LoopLog
 
 #: Default detection threshold of the score for a self-regulating process (docs/stiction-id.md).
@@ -130,10 +141,10 @@ class IdentConfig:
     hac : widen the f_s interval by what the residuals show (the likelihood ratio
         deflated by the Newey-West inflation of the loss differences,
         :func:`hac_interval`).
-    load_check : on a loop found sticky, the score under a drifting-load model
+    load_check : the score under a drifting-load model
         (:mod:`mdfpyomo.loopid.load_score`): ``off`` (the default), ``report``
-        (``Identification.score_load``), or ``veto`` (the score becomes the lower of
-        the two).
+        (``Identification.score_load`` on every loop, the detection unchanged), or
+        ``veto`` (on a loop found sticky, the score becomes the lower of the two).
     """
 
     n_fs: int = 240
@@ -524,7 +535,8 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
             res.notes = notes
             if res.f_s != grid_f_s:
                 res.method = f"grid+{cfg.refine}"
-    if cfg.load_check != "off" and res.sticky and math.isfinite(res.score):
+    if (cfg.load_check == "report" or (cfg.load_check == "veto" and res.sticky)) and \
+            math.isfinite(res.score):
         # model (1) against "a healthy valve plus a drifting load" (load_score.py);
         # "veto" lets it clear the loop (measured in docs/stiction-id.md: it clears
         # clean loops with a load and also real sticky logs, so it is not the default)
