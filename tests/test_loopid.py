@@ -133,6 +133,8 @@ def test_known_f_s_is_recovered_with_the_defaults(sticky_fopdt):
     assert abs(r.f_s - 1.0) <= 0.3 and r.f_s_lo <= r.f_s <= r.f_s_hi
     assert any(note.startswith("gdp f_s") for note in r.notes), r.notes
     assert r.valve_model == "model1" and r.bic_he >= 0 and r.S == r.J == r.f_s
+    # the drifting-load veto (the default) ran on the detected loop and kept it
+    assert np.isfinite(r.score_load) and THRESHOLD < r.score <= r.score_load
 
 
 # slow (two loops a kind, the defaults: about 60 s on the loaded machine); the default

@@ -89,6 +89,11 @@ def add_parser(subparsers) -> None:
                         "disjunctions of model (1) over a window (Gurobi, the default), "
                         "smooth = model (2)-(3) with continuation (Ipopt), none = the grid "
                         "alone; docs/stiction-id.md")
+    p.add_argument("--load-check", choices=("veto", "report", "off"), default="veto",
+                   help="model (1) judged against a healthy valve plus a drifting load too: "
+                        "veto = a sticky loop's score is the lower of the two (the default), "
+                        "report = both kept, the grid's score decides, off = not computed; "
+                        "docs/stiction-id.md")
     add_quiet(p)
     p.set_defaults(func=run)
 
@@ -108,7 +113,7 @@ def run(args) -> int:
     if not files:
         raise PathError(f"{', '.join(args.paths)}: no loop files (*.txt, *.csv, *.tsv)")
     out = Path(args.out)
-    cfg_kw = {"process": args.process, "refine": args.refine}
+    cfg_kw = {"process": args.process, "refine": args.refine, "load_check": args.load_check}
     if args.threshold is not None:
         cfg_kw["threshold"] = args.threshold
     if args.threshold_integrating is not None:

@@ -57,8 +57,9 @@ and replaces model (1) if its BIC, N ln SSE + ln N for the extra f_d, is lower
 A loop of unknown kind (a plain CSV) is fitted as both processes with stiction; the
 kind is then chosen by output-error fits with one ARIMA-type noise family and the
 load at the valve through each process (:mod:`mdfpyomo.loopid.kind`), because in the
-fits above the FOPDT's PV lags nest the integrator.  ``load_check`` adds the score
-under a drifting-load model (:mod:`mdfpyomo.loopid.load_score`; opt-in).
+fits above the FOPDT's PV lags nest the integrator.  On a loop found sticky the score
+under a drifting-load model (:mod:`mdfpyomo.loopid.load_score`) can veto the
+detection: the score becomes the lower of the two (``load_check``).
 
 A PV that never changes while OP moves is a valve that never slipped
 (:func:`_never_moved`).
@@ -142,9 +143,10 @@ class IdentConfig:
         deflated by the Newey-West inflation of the loss differences,
         :func:`hac_interval`).
     load_check : the score under a drifting-load model
-        (:mod:`mdfpyomo.loopid.load_score`): ``off`` (the default), ``report``
-        (``Identification.score_load`` on every loop, the detection unchanged), or
-        ``veto`` (on a loop found sticky, the score becomes the lower of the two).
+        (:mod:`mdfpyomo.loopid.load_score`): ``veto`` (the default: on a loop the
+        grid finds sticky, the score becomes the lower of the two), ``report``
+        (``Identification.score_load`` on every loop, the grid's score decides), or
+        ``off``.
     """
 
     n_fs: int = 240
@@ -167,7 +169,7 @@ class IdentConfig:
     two_parameter: bool = True
     fd_ratios: tuple = (0.25, 0.5, 0.75)
     hac: bool = True
-    load_check: str = "off"
+    load_check: str = "veto"
 
     def threshold_of(self, process: str) -> float:
         """The detection threshold for a loop with ``process`` (a PROCESS_KINDS name)."""
@@ -514,6 +516,16 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
         fitter, prof, res = fits[kind]
     else:
         fitter, prof, res = identify_as(kind)
+    # model (1) against "a healthy valve plus a drifting load" (load_score.py), before
+    # the refinement so that a vetoed loop does not pay for it; "veto" (the default)
+    # lets it clear the loop: it clears clean loops with a load that the grid flags
+    # (31.4 -> 1.2) at the cost of real sticky logs that slip once (docs/stiction-id.md:
+    # a false alarm pulls a good valve)
+    score_load = math.nan
+    if cfg.load_check != "off" and (cfg.load_check == "report" or res.sticky) and \
+            math.isfinite(res.score):
+        score_load = load_score(fitter, prof, kind, cfg, omega)[0]
+    _veto(res, cfg, score_load)
     if cfg.refine != "none" and res.sticky:
         if cfg.refine == "smooth":
             from mdfpyomo.loopid.pyomo_fit import refine
@@ -535,15 +547,7 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
             res.notes = notes
             if res.f_s != grid_f_s:
                 res.method = f"grid+{cfg.refine}"
-    if (cfg.load_check == "report" or (cfg.load_check == "veto" and res.sticky)) and \
-            math.isfinite(res.score):
-        # model (1) against "a healthy valve plus a drifting load" (load_score.py);
-        # "veto" lets it clear the loop (measured in docs/stiction-id.md: it clears
-        # clean loops with a load and also real sticky logs, so it is not the default)
-        res.score_load = load_score(fitter, prof, kind, cfg, omega)[0]
-        if cfg.load_check == "veto":
-            res.score = min(res.score, res.score_load)
-            res.sticky = res.score > cfg.threshold_of(kind)
+    _veto(res, cfg, score_load)
     if cfg.hac:
         _widen(res, prof, fitter, span, cfg)
     res.f_s_model1, res.S, res.J = res.f_s, res.f_s, res.f_s
@@ -552,6 +556,16 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     _describe_disturbance(res, fitter, cfg, omega, log.ts)
     res.wall_s = time.perf_counter() - t0
     return res
+
+
+def _veto(res: Identification, cfg: IdentConfig, score_load: float) -> None:
+    """res.score_load; with ``load_check="veto"`` the score the lower of the two."""
+    res.score_load = score_load
+    if cfg.load_check == "veto" and math.isfinite(score_load) and res.score > score_load:
+        res.notes.append(f"grid score {res.score:.3g}, under a drifting load {score_load:.3g}"
+                         " (load_check veto)")
+        res.score = score_load
+        res.sticky = res.score > cfg.threshold_of(res.process)
 
 
 def _describe_disturbance(res: Identification, fitter: _Fitter, cfg: IdentConfig,
