@@ -14,7 +14,8 @@ from mdfpyomo.estimation.mhe import MHE, MHEConfig
 from mdfpyomo.estimation.priors import (DEFAULT_FIT_REPORT, Bounds, parameter_priors,
                                         prior_bounds, read_fit_priors)
 from mdfpyomo.model.steady_state import solve_steady_state, steady_values
-from mdfpyomo.parameters import DEFAULT_CONTROLLER_PARAMS, ParameterError, load_parameters
+from mdfpyomo.parameters import (DEFAULT_CONTROLLER_PARAMS, ParameterError, load_parameters,
+                                 with_overrides)
 
 INPUTS = {"a_c": 13.2, "a_f": 12.0, "q_f": 23.0, "T_amb": 20.0, "W_amb": 0.008, "T_hot": 330.0}
 
@@ -35,12 +36,19 @@ def test_bounds_are_the_prior_interval_inside_the_ratio():
     assert prior_bounds(20.0, 2.0, 5.0, 2.0) == Bounds(10.0, 30.0)
     assert prior_bounds(20.0, 5.0, 5.0, 2.0) == Bounds(10.0, 40.0)   # the ratio cuts
     p = load_parameters(DEFAULT_CONTROLLER_PARAMS)
-    priors, bounds = parameter_priors(p.dryer, ("gamma1", "tau", "U"), DEFAULT_FIT_REPORT,
+    priors, bounds = parameter_priors(p, ("gamma1", "tau", "U"), DEFAULT_FIT_REPORT,
                                       2.0, 5.0, 2.0)
     assert set(priors) == {"gamma1", "tau"}                           # U: not in the fit
     assert priors["tau"][1] == pytest.approx(2.0 * read_fit_priors(DEFAULT_FIT_REPORT)["tau"].std)
     assert bounds["tau"].lower < p.dryer.tau < bounds["tau"].upper
-    assert parameter_priors(p.dryer, ("tau",), None, 1.0, 5.0, 2.0) == ({}, {})
+    assert parameter_priors(p, ("tau",), None, 1.0, 5.0, 2.0) == ({}, {})
+    # an override keeps the report (it still shares X0, K_f, ...) and moves the centre
+    p2 = with_overrides(p, {"tau": 2 * p.dryer.tau})
+    assert parameter_priors(p2, ("tau",), DEFAULT_FIT_REPORT, 2.0, 10.0, 2.0)[0]["tau"][0] \
+        == pytest.approx(2 * p.dryer.tau)
+    # another model (the hand-picked nominal file) shares no value: no priors
+    assert parameter_priors(load_parameters(), ("tau",), DEFAULT_FIT_REPORT, 2.0, 10.0,
+                            2.0) == ({}, {})
 
 
 def test_a_bad_fit_report_is_one_line_naming_the_file(tmp_path):
@@ -129,3 +137,11 @@ def test_loop_refuses_a_bad_fit_report_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert rc == 2 and len(err) == 1 and "fit.json: not a fit report" in err[0]
     assert not (tmp_path / "run" / "metrics.json").exists()
+
+
+def test_without_the_fit_prior_tau_walks_as_before():
+    p = load_parameters(DEFAULT_CONTROLLER_PARAMS)
+    assert MHE(p, MHEConfig(N=4)).walk["tau"] == 0.5
+    assert MHE(p, MHEConfig(N=4, fit_report=None)).walk["tau"] == 1.0
+    nominal = MHE(load_parameters(), MHEConfig(N=4))     # another model: no priors
+    assert nominal.priors == {} and nominal.walk["tau"] == 1.0

@@ -106,7 +106,7 @@ def run_bounds(spec: dict, cfg=None) -> dict:
     if over:
         params = with_overrides(params, over)
     theta = tuple(n for n, _ in cfg.sigma_theta)
-    _, bounds = parameter_priors(params.dryer, theta, cfg.fit_report, cfg.prior_scale,
+    _, bounds = parameter_priors(params, theta, cfg.fit_report, cfg.prior_scale,
                                  cfg.bound_std, cfg.bound_ratio)
     return {n: bounds.get(n, MODEL_BOUNDS[n]) for n in theta}
 

@@ -102,7 +102,7 @@ def window_hessian(mhe) -> WindowHessian:
         dof += [d.X_bias[t] for t in ends]
         names += [f"X_bias[{j}]" for j in range(cfg.N)]
         scale += [cfg.sigma_dbias] * cfg.N
-    sth = dict(cfg.sigma_theta)
+    sth = mhe.walk
     for n in mhe.theta:
         dof.append(getattr(d, n))
         names.append(n)

@@ -118,6 +118,10 @@ class MHEConfig:
     prior_scale : kappa, the prior's deviation in the fit's standard errors.
     bound_std : z_b, the bounds' distance from the centre in prior deviations.
     bound_ratio : r_b, the bounds stay within [theta_c / r_b, r_b theta_c].
+    walk_without_prior : random-walk deviations that replace ``sigma_theta``'s
+        for a parameter without the fit's prior (no report, a report that
+        does not describe the parameters, or not in it): tau 1.0 s, the walk
+        tuned before the priors; with its prior tau walks 0.5 s.
 
     The parameters estimated are those named in ``sigma_theta``: by default
     gamma1, K_f and K_T (the paper's); ``("tau", s)`` adds the cyclone lag
@@ -142,6 +146,7 @@ class MHEConfig:
     prior_scale: float = 2.0
     bound_std: float = 10.0
     bound_ratio: float = 2.0
+    walk_without_prior: tuple = (("tau", 1.0),)
 
     def __post_init__(self):
         if self.disturbance not in DISTURBANCE_MODELS:
@@ -191,6 +196,9 @@ class MHE:
         #: name -> (centre, deviation) of each estimated parameter's prior
         #: (those the fit report gives a standard error), and their bounds
         self.priors, self.bounds = self._parameter_priors()
+        #: the random-walk deviation of each estimated parameter
+        self.walk = {n: (dict(cfg.walk_without_prior).get(n, s) if n not in self.priors else s)
+                     for n, s in cfg.sigma_theta}
         self._bias_out = 0.0
         self.dryer_cfg = dryer_cfg
         self.m = self._build()
@@ -230,7 +238,7 @@ class MHE:
         """Centre and deviation of each estimated parameter's prior, and its bounds."""
         cfg = self.cfg
         # the controller's values are the centres: an override moves the prior too
-        return parameter_priors(self.params.dryer, self.theta, cfg.fit_report, cfg.prior_scale,
+        return parameter_priors(self.params, self.theta, cfg.fit_report, cfg.prior_scale,
                                 cfg.bound_std, cfg.bound_ratio)
 
     def _build(self):
@@ -274,7 +282,7 @@ class MHE:
             m.X0_const_eqn = pyo.Constraint([t for t in m.time if t > t0],
                                             rule=lambda m, t: m.dryer.X0[t] == m.dryer.X0[t0])
         sig = dict(cfg.sigma_y)
-        sth = dict(cfg.sigma_theta)
+        sth = self.walk
 
         def unitless(o, j):
             return (m.y_meas[o, j] - getattr(d, o)[self._pts[j]] / units[o]) / sig[o]

@@ -15,7 +15,9 @@ and bounds theta to::
 theta_c is the controller's own value of the parameter (the parameter file
 it runs on; for the shipped default that file *is* the fit's estimate), so
 that an override (``loop --set tau=...``, the robustness family) moves the
-prior with the model it tests; std_fit is the fit's.  kappa
+prior with the model it tests; std_fit is the fit's.  A parameter set that
+shares no value with the report (another model, e.g. the nominal file)
+gets no priors: the report does not describe it.  kappa
 (``prior_scale``), z_b (``bound_std``) and r_b (``bound_ratio``) are
 :class:`mdfpyomo.estimation.mhe.MHEConfig` fields.
 
@@ -28,11 +30,14 @@ instead of wandering (docs/estimation.md, "The MHE's priors").
 from __future__ import annotations
 
 import json
+import logging
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 from mdfpyomo.parameters import DATA_DIR, ParameterError
+
+log = logging.getLogger("mdfpyomo.estimation")
 
 #: The fit report of the shipped controller parameters
 #: (data/parameters/fitted_pde.toml was written by the same fit).
@@ -119,14 +124,30 @@ def prior_bounds(center: float, std: float, bound_std: float, bound_ratio: float
     return Bounds(float(lo), float(hi))
 
 
-def parameter_priors(dryer, theta, fit_report, prior_scale: float, bound_std: float,
+def report_applies(fit: dict, params) -> bool:
+    """Whether a fit report describes this parameter set: it shares at least one value with it.
+
+    A parameter file written by ``fit --out-params`` holds the report's
+    estimates; overriding some of them (``--set``, the robustness family)
+    keeps the others, X0 among them.  A set that shares none (e.g. the
+    hand-picked nominal file) is another model, and the report's intervals
+    say nothing about it.
+    """
+    from mdfpyomo.parameters import parameter_names
+
+    return any(math.isclose(float(params.get(n)), p.value, rel_tol=1e-9, abs_tol=0.0)
+               for n, p in fit.items() if n in parameter_names())
+
+
+def parameter_priors(params, theta, fit_report, prior_scale: float, bound_std: float,
                      bound_ratio: float) -> tuple[dict, dict]:
     """Centre and deviation of each estimated parameter's prior, and its bounds.
 
     Parameters
     ----------
-    dryer : the controller's :class:`mdfpyomo.parameters.DryerParameters`
-        (the centres theta_c).
+    params : the controller's :class:`mdfpyomo.parameters.Parameters`
+        (the centres theta_c); if the report does not describe them
+        (:func:`report_applies`), there are no priors.
     theta : names of the parameters the MHE estimates.
     fit_report : FIT.json path, or None (no priors).
     prior_scale, bound_std, bound_ratio : kappa, z_b and r_b (module docstring).
@@ -139,10 +160,14 @@ def parameter_priors(dryer, theta, fit_report, prior_scale: float, bound_std: fl
     if fit_report is None:
         return {}, {}
     fit = read_fit_priors(fit_report)
+    if not report_applies(fit, params):
+        log.warning("%s shares no value with the controller's parameters: the MHE runs "
+                    "without the fit's priors", fit_report)
+        return {}, {}
     priors, bounds = {}, {}
     for n in theta:
         if n in fit:
-            centre = float(getattr(dryer, n))
+            centre = float(params.get(n))
             std = prior_scale * fit[n].std
             priors[n] = (centre, std)
             bounds[n] = prior_bounds(centre, std, bound_std, bound_ratio)
