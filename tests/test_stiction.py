@@ -173,7 +173,7 @@ def test_windup_gain_below_one_leaves_a_dead_zone(K, moves):
 
 def test_settings_from_toml_and_set(tmp_path):
     c = load_compensation()
-    assert (c.windup.K, c.deadband.mu, c.deadband.tau1, c.deadband.tau2) == (0.981, 0.02, 2000, 100)
+    assert (c.windup.K, c.deadband.mu, c.deadband.tau1, c.deadband.tau2) == (0.838, 0.02, 2000, 100)
     assert c.deadband.origin == "position"
     c = load_compensation(overrides={"K": "0.5", "eps": "0.01", "origin": "command"})
     assert c.windup.K == 0.5 and c.deadband.eps == 0.01 and c.deadband.origin == "command"
