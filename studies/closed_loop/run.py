@@ -32,6 +32,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import pandas as pd  # noqa: E402
 
 from mdfpyomo.atomic import replacing, save_figure  # noqa: E402
+from mdfpyomo.loop.metrics import flap_wear  # noqa: E402
 from mdfpyomo.loop.outputs import METRIC_KEYS, read_run, run_complete, same_run, write_run  # noqa: E402,E501
 from mdfpyomo.loop.runner import LoopConfig, run_loop  # noqa: E402
 from mdfpyomo.parameters import DATA_DIR, load_parameters  # noqa: E402
@@ -70,8 +71,9 @@ def closed_loop_study(duration: float = 900.0, scenario: str = "steps", seed: in
 
 
 def metrics_table(results: dict) -> pd.DataFrame:
-    """One column per method, one row per metric."""
-    return pd.DataFrame({m: {k: r.metrics[k] for k in METRIC_KEYS} for m, r in results.items()})
+    """One column per method, one row per metric, the flaps' wear beside the moves."""
+    return pd.DataFrame({m: {**{k: r.metrics[k] for k in METRIC_KEYS}, **flap_wear(r.timeseries)}
+                         for m, r in results.items()})
 
 
 def plot_comparison(results: dict, path: Path) -> None:
