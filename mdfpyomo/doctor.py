@@ -193,6 +193,32 @@ def check_asl() -> Check:
                  "SolverFactory('cyipopt') cannot solve without it", fix)
 
 
+def _tiny_disc_model(held_centre: bool):
+    """min (x - 1)^2 + (y - 2)^2 on the unit disc: optimum (1, 2) / sqrt(5).
+
+    ``held_centre``: the centre (1, 2) as Vars ``cx, cy`` that a KeptNLP
+    holds (CasADi parameters), else as numbers.
+    """
+    import pyomo.environ as pyo
+
+    m = pyo.ConcreteModel()
+    m.x = pyo.Var(initialize=0.1 if held_centre else 0.0)
+    m.y = pyo.Var(initialize=0.2 if held_centre else 0.0)
+    if held_centre:
+        m.cx = pyo.Var(initialize=1.0)
+        m.cy = pyo.Var(initialize=2.0)
+    cx, cy = (m.cx, m.cy) if held_centre else (1.0, 2.0)
+    m.disc_eqn = pyo.Constraint(expr=m.x ** 2 + m.y ** 2 <= 1.0)
+    m.obj = pyo.Objective(expr=(m.x - cx) ** 2 + (m.y - cy) ** 2)
+    return m
+
+
+def _at_tiny_optimum(x: float, y: float) -> bool:
+    """Whether (x, y) is :func:`_tiny_disc_model`'s optimum, within 1e-5."""
+    # Ipopt's tol 1e-8 on a well-conditioned 2-variable problem: far inside 1e-5
+    return math.hypot(x - 1 / math.sqrt(5), y - 2 / math.sqrt(5)) <= 1e-5
+
+
 def check_ipopt_solve(ready: bool) -> Check:
     """A tiny real solve with cyipopt; ``ready``: cyipopt and the ASL library work."""
     name = "cyipopt solve"
@@ -203,11 +229,7 @@ def check_ipopt_solve(ready: bool) -> Check:
 
     from mdfpyomo.solver import solve
 
-    m = pyo.ConcreteModel()
-    m.x = pyo.Var(initialize=0.0)
-    m.y = pyo.Var(initialize=0.0)
-    m.disc_eqn = pyo.Constraint(expr=m.x ** 2 + m.y ** 2 <= 1.0)
-    m.obj = pyo.Objective(expr=(m.x - 1.0) ** 2 + (m.y - 2.0) ** 2)
+    m = _tiny_disc_model(held_centre=False)
     t0 = time.perf_counter()
     try:
         solve(m, options={"max_cpu_time": TIME_LIMIT})
@@ -215,8 +237,7 @@ def check_ipopt_solve(ready: bool) -> Check:
         return Check(name, False, f"the tiny NLP failed: {exc}", _setup_command())
     dt = time.perf_counter() - t0
     x, y = pyo.value(m.x), pyo.value(m.y)
-    # Ipopt's tol 1e-8 on a well-conditioned 2-variable problem: far inside 1e-5
-    if math.hypot(x - 1 / math.sqrt(5), y - 2 / math.sqrt(5)) > 1e-5:
+    if not _at_tiny_optimum(x, y):
         return Check(name, False, f"wrong optimum ({x:.6g}, {y:.6g}), expected (0.447214, "
                                   "0.894427)", _pip("cyipopt-wheels") + " --force-reinstall")
     return Check(name, True, f"tiny NLP optimum ({x:.6f}, {y:.6f}) as expected, {dt:.2f} s")
@@ -477,13 +498,7 @@ def check_evaluations(ready: bool) -> Check:
     from mdfpyomo.casadi_nlp import agreement
     from mdfpyomo.kept_nlp import KeptNLP
 
-    m = pyo.ConcreteModel()
-    m.x = pyo.Var(initialize=0.1)
-    m.y = pyo.Var(initialize=0.2)
-    m.cx = pyo.Var(initialize=1.0)  # the held centre: CasADi parameters
-    m.cy = pyo.Var(initialize=2.0)
-    m.disc_eqn = pyo.Constraint(expr=m.x ** 2 + m.y ** 2 <= 1.0)
-    m.obj = pyo.Objective(expr=(m.x - m.cx) ** 2 + (m.y - m.cy) ** 2)
+    m = _tiny_disc_model(held_centre=True)
     kept = KeptNLP(m, [m.cx, m.cy], options={"print_level": 0, "sb": "yes",
                                              "max_cpu_time": TIME_LIMIT})
     if kept.evaluator != "casadi":
@@ -499,7 +514,7 @@ def check_evaluations(ready: bool) -> Check:
             "(and report it: mdfpyomo/casadi_nlp.py)")
     st = kept.solve()
     x, y = pyo.value(m.x), pyo.value(m.y)
-    if not st.success or math.hypot(x - 1 / math.sqrt(5), y - 2 / math.sqrt(5)) > 1e-5:
+    if not st.success or not _at_tiny_optimum(x, y):
         return Check(name, False, f"the kept tiny NLP on CasADi ended at ({x:.6g}, {y:.6g}), "
                                   f"{st.message}", "MDFPYOMO_NLP_EVALUATOR=pynumero")
     import casadi
