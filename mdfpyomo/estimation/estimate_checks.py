@@ -86,6 +86,13 @@ class RunCheck:
                 "x0_ok": self.x0_ok, "ok": self.ok}
 
 
+def _mhe_config(spec: dict):
+    """The MHEConfig a run used: its spec's named estimator, else the default."""
+    from mdfpyomo.estimation.mhe import MHEConfig
+
+    return MHEConfig.named(spec["estimator"]) if "estimator" in spec else MHEConfig()
+
+
 def run_bounds(spec: dict, cfg=None) -> dict:
     """The MHE's parameter bounds of a run, from its spec (metrics.json's ``run``).
 
@@ -96,11 +103,9 @@ def run_bounds(spec: dict, cfg=None) -> dict:
     cfg : the :class:`~mdfpyomo.estimation.mhe.MHEConfig` the run used
         (default: the spec's named estimator, else the default).
     """
-    from mdfpyomo.estimation.mhe import MHEConfig
     from mdfpyomo.parameters import DEFAULT_CONTROLLER_PARAMS, load_parameters, with_overrides
 
-    if cfg is None:
-        cfg = MHEConfig.named(spec["estimator"]) if "estimator" in spec else MHEConfig()
+    cfg = cfg or _mhe_config(spec)
     params = load_parameters(spec.get("params") or DEFAULT_CONTROLLER_PARAMS)
     over = {**spec.get("overrides", {}), **({"f_s": spec["f_s"]} if "f_s" in spec else {})}
     if over:
@@ -161,7 +166,7 @@ def check_run(folder: str | Path, tau_fit: float | None = None, cfg=None) -> Run
     folder = Path(folder)
     doc = json.loads((folder / "metrics.json").read_text())
     spec = doc.get("run") or {}
-    cfg = cfg or (MHEConfig.named(spec["estimator"]) if "estimator" in spec else MHEConfig())
+    cfg = cfg or _mhe_config(spec)
     if tau_fit is None:
         tau_fit = read_fit_priors(cfg.fit_report or MHEConfig().fit_report)["tau"].value
     ts = pd.read_csv(folder / "timeseries.csv")
