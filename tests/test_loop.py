@@ -96,3 +96,22 @@ def test_step_test_perfect_and_nocomp():
     assert nocomp.metrics["ISE"] > perfect.metrics["ISE"]
     T_in = perfect.timeseries["T_in"]
     assert T_in.min() > 159.0 and T_in.max() < 211.0
+
+
+def test_a_replay_of_a_run_reads_what_its_mhe_read(cli_loop_run):
+    # benchmarks/mhe_replay.py compares estimators on saved runs: that is only
+    # sound if the saved readings, replayed, give the run's own estimates
+    from mdfpyomo.estimation.identifiability import replay
+    from mdfpyomo.estimation.mhe import MHEConfig
+    from mdfpyomo.parameters import DEFAULT_CONTROLLER_PARAMS
+
+    res, out = cli_loop_run
+    assert res.returncode == 0, res.stderr
+    ts = pd.read_csv(out / "timeseries.csv")
+    got = [(t, r.estimates["X0"], r.estimates["tau"])
+           for t, _, r in replay(ts, load_parameters(DEFAULT_CONTROLLER_PARAMS), MHEConfig())]
+    assert [t for t, _, _ in got] == list(ts["time_s"])
+    np.testing.assert_allclose([x for _, x, _ in got], ts["X0_hat"], rtol=0, atol=1e-6)
+    np.testing.assert_allclose([x for _, _, x in got], ts["tau_hat"], rtol=0, atol=1e-6)
+    # and it is not the start value read back: the estimates moved
+    assert np.ptp(ts["X0_hat"]) > 1e-4

@@ -230,22 +230,22 @@ def describe_direction(vector: np.ndarray, names, limit: float = 0.2) -> str:
     return " ".join(f"{sign * vector[i]:+.2f} {names[i]}" for i in order if abs(vector[i]) >= limit)
 
 
-def replay_windows(timeseries, params, cfg, times) -> list[WindowHessian]:
-    """Run the MHE over a closed-loop run's saved readings and analyse the windows ending at ``times``.
+def replay(timeseries, params, cfg):
+    """Run the MHE over a closed-loop run's saved readings, one execution per sample.
 
     Parameters
     ----------
     timeseries : a run's ``timeseries.csv`` as a DataFrame (the log's
         columns: the outputs as read at t_k, the positions and measured
         disturbances that held over the sample from t_k).
-    params : the controller's parameters the run used.
+    params : the controller's parameters the run used (or a variant's).
     cfg : the :class:`~mdfpyomo.estimation.mhe.MHEConfig` to replay.
-    times : window ends, s (sample times of the run).
 
-    Returns
-    -------
-    One :class:`WindowHessian` per time (a window whose solve failed is
-    skipped).
+    Yields
+    ------
+    (time_s, mhe, result) after each execution: the sample time (s), the
+    :class:`~mdfpyomo.estimation.mhe.MHE` at that window and its
+    :class:`~mdfpyomo.estimation.mhe.MHEResult`.
     """
     from mdfpyomo.estimation.mhe import MHE, OUTPUTS
 
@@ -262,13 +262,33 @@ def replay_windows(timeseries, params, cfg, times) -> list[WindowHessian]:
 
     mhe = MHE(params, cfg)
     mhe.start(row_outputs(0), row_inputs(0))
+    for k in range(len(ts)):
+        # the readings at t_k close the sample that the inputs of t_(k-1) drove
+        r = mhe.update(row_outputs(k), row_inputs(max(k - 1, 0)))
+        yield 5.0 * k, mhe, r
+
+
+def replay_windows(timeseries, params, cfg, times) -> list[WindowHessian]:
+    """Run the MHE over a closed-loop run's saved readings and analyse the windows ending at ``times``.
+
+    Parameters
+    ----------
+    timeseries, params, cfg : as :func:`replay`.
+    times : window ends, s (sample times of the run).
+
+    Returns
+    -------
+    One :class:`WindowHessian` per time (a window whose solve failed is
+    skipped).
+    """
     wanted = sorted(float(t) for t in times)
     out = []
-    for k in range(len(ts)):
-        if not wanted or 5.0 * k > wanted[-1] + 1e-9:
+    if not wanted:
+        return out
+    for t, mhe, r in replay(timeseries, params, cfg):
+        if t > wanted[-1] + 1e-9:
             break
-        r = mhe.update(row_outputs(k), row_inputs(max(k - 1, 0)))
-        if any(abs(5.0 * k - t) < 1e-6 for t in wanted) and r.success:
+        if any(abs(t - w) < 1e-6 for w in wanted) and r.success:
             out.append(window_hessian(mhe))
     return out
 
