@@ -219,6 +219,6 @@ def run(args) -> int:
         print(f"wrote {args.plot}")
     if args.out_params:
         Path(args.out_params).parent.mkdir(parents=True, exist_ok=True)
-        report.write_params_toml(result, args.out_params, source=str(args.log))
+        report.write_params_toml(result, args.out_params, source=str(args.log), held=fixed)
         print(f"wrote {args.out_params}")
     return 0

@@ -209,6 +209,10 @@ def fit_log(df: pd.DataFrame, params: Parameters, cfg: FitConfig = FitConfig(),
     # X0 is unmeasured: estimated (as the MHE does online) unless held
     if cfg.x0 == "constant" and "X0" not in fixed and "X0" not in cfg.params:
         cfg = dataclasses.replace(cfg, params=tuple(cfg.params) + ("X0",))
+    if "T_fin" in cfg.params and "X0" in cfg.params:
+        # both move T_out through (8) alike (docs/estimation.md, "X0 and the energy balance")
+        raise ParameterError("T_fin cannot be estimated with X0: hold X0 at a measured mean of "
+                             "the log's inlet moisture (--fix X0=VALUE, e.g. a lab average)")
     if cfg.x0_piecewise and "X0" not in cfg.params:
         raise ParameterError("X0 segments need X0 estimated (not held by --fix X0 or --x0 nominal)")
     n = len(df)

@@ -158,16 +158,22 @@ def _method_line(result: FitResult) -> str:
     return "intervals: hessian (reduced Hessian, assumes white noise)"
 
 
-def write_params_toml(result: FitResult, path: str | Path, source: str = "") -> None:
+def write_params_toml(result: FitResult, path: str | Path, source: str = "",
+                      held: dict | None = None) -> None:
     """Write the estimated values as a parameter TOML that ``load_parameters`` reads.
 
     Every estimated value is written, f_s (when estimated) into the
-    ``[stiction]`` table that the controller's flap links read; missing
-    values are taken from the nominal file when loaded.
+    ``[stiction]`` table that the controller's flap links read, and the
+    values the fit held at the user's word (``held``, from ``--fix``: a
+    model calibrated with X0 held needs that X0 too); missing values are
+    taken from the nominal file when loaded.
     """
-    values = dict(result.values)
+    held = dict(held or {})
+    values = {**held, **dict(result.values)}
     header = (f"Fitted by `mdfpyomo fit` to {source or 'a plant log'}: "
-              f"{result.n_fit} samples, {', '.join(values)} estimated.\n"
+              f"{result.n_fit} samples, {', '.join(result.values)} estimated"
+              + (f", {', '.join(f'{k} = {v:g}' for k, v in held.items())} held (--fix)"
+                 if held else "") + ".\n"
               "Values not listed here are taken from the nominal file.")
     write_parameters_toml(values, path, header)
 

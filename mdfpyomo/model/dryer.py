@@ -106,7 +106,7 @@ STATES = ("T_t", "X_f")
 #: Measured outputs.
 OUTPUTS = ("X_f", "T_in", "F_in", "T_out")
 #: Scalar parameter Vars that estimation may unfix.
-PARAMETER_VARS = ("K_f", "K_T", "gamma1", "tau", "U")
+PARAMETER_VARS = ("K_f", "K_T", "gamma1", "tau", "U", "T_fin")
 
 #: Explicit quantities: time-indexed Expressions, read like the variables.
 EXPLICIT = ("F_in", "F_hot", "F_amb", "T_in", "F_out", "Q_ins", "T_w", "X_delayed")
@@ -151,6 +151,11 @@ def build_dryer(b, time, params: DryerParameters, cfg: DryerConfig = DryerConfig
                     doc="cyclone time constant of (12)")
     b.U = pyo.Var(initialize=p.U, bounds=(0.1, 1000.0), units=u.W / u.m**2 / u.K,
                   doc="air-to-tube convection coefficient of (9)")
+    # a Var so that a fit told the inlet moisture X0 can calibrate the energy
+    # balance (8) with it: X0 and any heat term act alike on T_out, so a fit
+    # that estimates X0 cannot estimate T_fin (docs/estimation.md)
+    b.T_fin = pyo.Var(initialize=p.T_fin, bounds=(0.0, 150.0), units=DEG,
+                      doc="fibre inlet temperature of (8), degC")
     for name in PARAMETER_VARS:
         getattr(b, name).fix()
 
@@ -164,7 +169,6 @@ def build_dryer(b, time, params: DryerParameters, cfg: DryerConfig = DryerConfig
     b.U_e = pyo.Param(initialize=p.U_e, units=u.W / u.m**2 / u.K, doc="outer convection")
     b.C_pw = pyo.Param(initialize=p.C_pw, units=u.kJ / u.kg / u.K, doc="water specific heat")
     b.C_pf = pyo.Param(initialize=p.C_pf, units=u.kJ / u.kg / u.K, doc="dry-wood specific heat")
-    b.T_fin = pyo.Param(initialize=p.T_fin, units=DEG, doc="fibre inlet temperature, degC")
     b.dT_scale = pyo.Param(initialize=p.dT_scale, units=u.K, doc="depression scale of (15)")
     b.p_atm = pyo.Param(initialize=p.p_atm, units=u.Pa, doc="pressure")
     b.t_d = p.t_d
