@@ -75,6 +75,7 @@ import numpy as np
 from scipy.stats import chi2
 
 from mdfpyomo.estimation.hac import andrews_bandwidth, long_run_sum
+from mdfpyomo.loopid import intervals
 from mdfpyomo.loopid.kind import select_kind
 from mdfpyomo.loopid.load_score import load_score
 from mdfpyomo.loopid.model import (
@@ -553,6 +554,10 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     res.f_s_model1, res.S, res.J = res.f_s, res.f_s, res.f_s
     if cfg.two_parameter and res.sticky:
         res = _two_parameter(res, fitter, span, cfg)
+    if cfg.hac:
+        # a valve's band spreads across days more than one log's residuals show: the
+        # spread between the log's blocks widens a sticky loop's interval (intervals.py)
+        intervals.widen(res, prof, fitter, span, cfg.level)
     _describe_disturbance(res, fitter, cfg, omega, log.ts)
     res.wall_s = time.perf_counter() - t0
     return res
