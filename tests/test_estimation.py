@@ -184,7 +184,7 @@ def test_fit_cli_writes_report_figure_and_params(tmp_path, log_a, capsys):
     png = tmp_path / "fit.png"
     toml = tmp_path / "fitted.toml"
     rc = main(["fit", str(short), "--params", "K_f", "K_T", "gamma1", "--holdout", "0.25",
-               "--fix", "tau=40", "--out", str(out), "--plot", str(png),
+               "--fix", "tau=35", "--out", str(out), "--plot", str(png),
                "--out-params", str(toml)])
     printed = capsys.readouterr().out
     assert rc == 0
@@ -196,14 +196,16 @@ def test_fit_cli_writes_report_figure_and_params(tmp_path, log_a, capsys):
     assert set(rep["parameters"]) == {"K_f", "K_T", "gamma1", "X0"}
     for name, p in rep["parameters"].items():
         assert p["ci95"][0] < p["value"] < p["ci95"][1] and p["std"] > 0
-    assert rep["n_samples"] == 120 and rep["fixed"]["tau"] == 40.0
+    assert rep["n_samples"] == 120 and rep["fixed"]["tau"] == 35.0
     assert set(rep["holdout_rmse"]) == {"X_f", "T_in", "T_out", "F_in"}
     assert rep["weights"]["X_f"] == pytest.approx(1 / 0.05 ** 2)
     assert png.stat().st_size > 10_000
     loaded = load_parameters(toml)
     assert loaded.dryer.K_f == pytest.approx(rep["parameters"]["K_f"]["value"])
     assert loaded.operating.X0 == pytest.approx(rep["parameters"]["X0"]["value"])
-    assert loaded.dryer.tau == load_parameters().dryer.tau
+    # a value held by --fix is part of the model the fit made: written too
+    assert loaded.dryer.tau == 35.0 != load_parameters().dryer.tau
+    assert loaded.dryer.U == load_parameters().dryer.U
 
 
 def test_fit_model_units_are_consistent(log_a):

@@ -14,6 +14,7 @@ import pytest
 
 from mdfpyomo.cli import main
 from mdfpyomo.logs import LOG_COLUMNS, LogError, read_log, write_log
+from mdfpyomo.parameters import DATA_DIR
 
 N = 60  # 5 min of samples
 
@@ -268,3 +269,14 @@ def test_fit_cli_bad_options_exit_2(tmp_path, capsys):
         err = capsys.readouterr().err
         assert rc == 2, argv
         assert err.startswith("mdfpyomo: error: ") and err.count("\n") == 1, (argv, err)
+
+
+def test_fit_refuses_T_fin_with_X0_estimated(tmp_path, capsys):
+    # T_fin and X0 move T_out through (8) alike: estimated together the fit
+    # would trade one for the other along a ridge the log cannot resolve
+    log = DATA_DIR / "logs" / "pde_steps_seed3.csv"
+    rc = main(["fit", str(log), "--params", "K_f", "T_fin", "--out", str(tmp_path / "f.json")])
+    err = capsys.readouterr().err
+    assert rc == 2
+    assert err.startswith("mdfpyomo: error: T_fin cannot be estimated with X0")
+    assert err.count("\n") == 1 and not (tmp_path / "f.json").exists()

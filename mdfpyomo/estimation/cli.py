@@ -41,7 +41,7 @@ from mdfpyomo.paths import check_distinct, input_file, output_file
 #: as text because importing them loads the model (seconds) for every command
 #: line, even a bad one; tests/test_cli.py checks that the two agree.
 PARAMS_HELP = ("parameters to estimate (default: K_f K_T gamma1; "
-               "estimable: K_f, K_T, gamma1, tau, U, X0, f_s)")
+               "estimable: K_f, K_T, gamma1, tau, U, T_fin, X0, f_s)")
 
 
 def add_parser(subparsers) -> None:
