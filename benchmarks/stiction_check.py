@@ -50,10 +50,10 @@ def _one(job: dict) -> dict:
                        scenario=job["scenario"])
     path = Path(job["path"])
     write_loop_csv(simulate_loop(loop), path)
-    # load_check "report": the drifting-load score of every flagged loop, for the
-    # rates with and without its veto from one run
-    cfg = IdentConfig(refine=job["refine"], select=job["select"], load_check="report")
-    t = time.perf_counter()
+    # the command's defaults (load_check "select": score and f_s from the disturbance
+    # model the BIC chooses); the CPU time beside the wall time (a loaded machine)
+    cfg = IdentConfig(refine=job["refine"], select=job["select"])
+    t, c = time.perf_counter(), time.process_time()
     r = identify(read_loop(path), cfg)
     return {**{k: job[k] for k in ("scenario", "kind", "f_s_true", "sigma_v", "seed")},
             "file": path.name, "load_true": loop.load, "osc_amp_true": loop.osc_amp,
@@ -61,8 +61,10 @@ def _one(job: dict) -> dict:
             "process": r.process, "score": r.score, "sticky": r.sticky, "f_s": r.f_s,
             "f_s_lo": r.f_s_lo, "f_s_hi": r.f_s_hi, "valve_model": r.valve_model,
             "S": r.S, "J": r.J, "f_s_model1": r.f_s_model1, "bic_two": r.bic_he,
-            "score_load": r.score_load, "threshold": cfg.threshold_of(r.process),
-            "method": r.method, "wall_s": time.perf_counter() - t}
+            "score_load": r.score_load, "noise_model": r.noise_model, "bic_noise": r.bic_noise,
+            "threshold": cfg.threshold_of(r.process), "method": r.method,
+            "wall_s": time.perf_counter() - t, "cpu_s": time.process_time() - c,
+            "load_avg": os.getloadavg()[0]}
 
 
 def rates(df: pd.DataFrame, threshold_note: str = "") -> dict:
@@ -74,12 +76,21 @@ def rates(df: pd.DataFrame, threshold_note: str = "") -> dict:
             "f_s_within": f"{int(ok.sum())}/{len(sticky)}",
             "flagged_sticky": f"{int(sticky.sticky.astype(bool).sum())}/{len(sticky)}",
             "kind_right": f"{int((df.process == df.kind).sum())}/{len(df)}",
-            "median_s": round(float(df.wall_s.median()), 1), "max_s": round(float(df.wall_s.max()), 1)}
+            "median_s": round(float(df.wall_s.median()), 1), "max_s": round(float(df.wall_s.max()), 1),
+            **({"median_cpu_s": round(float(df.cpu_s.median()), 1),
+                "max_cpu_s": round(float(df.cpu_s.max()), 1)} if "cpu_s" in df else {})}
 
 
 def summary(df: pd.DataFrame) -> str:
-    veto = df.assign(sticky=df.sticky.astype(bool) & ~(df.score_load <= df.threshold))
-    lines = [f"all: {rates(df)}", f"with the load veto: {rates(veto)}"]
+    lines = [f"all: {rates(df)}"]
+    # the detection at other thresholds of the same score (FOPDT, integrator)
+    for thr_f, thr_i in ((3.0, 3.0), (3.5, 3.5), (4.0, 4.0), (5.0, 5.0), (6.0, 10.0)):
+        thr = df.process.map({"fopdt": thr_f, "integrating": thr_i})
+        hit = df.score > thr
+        clean, sticky = df.f_s_true == 0, df.f_s_true > 0
+        lines.append(f"  at thresholds {thr_f:g} / {thr_i:g}: clean not flagged "
+                     f"{int((clean & ~hit).sum())}/{int(clean.sum())}, sticky flagged "
+                     f"{int((sticky & hit).sum())}/{int(sticky.sum())}")
     for key, g in df.groupby("scenario"):
         lines.append(f"  {key}: {rates(g)}")
     for key, g in df.groupby("kind"):

@@ -29,6 +29,8 @@ from mdfpyomo.loopid.reader import LoopError, read_loop
 from mdfpyomo.loopid.report import auc
 
 CFG = IdentConfig(refine="none", two_parameter=False, hac=False, load_check="report")
+#: The default rule (load_check="select") from the same run: the load model's score where
+#: its fit without stiction has the lower BIC (bic_noise < 0), else the grid's.
 
 
 def _one(path: str) -> dict:
@@ -40,7 +42,8 @@ def _one(path: str) -> dict:
         return {"file": Path(path).name, "score": np.nan, "score_load": np.nan,
                 "error": str(exc)}
     return {"file": Path(path).name, "process": r.process, "score": r.score,
-            "score_load": r.score_load, "threshold": CFG.threshold_of(r.process),
+            "score_load": r.score_load, "bic_noise": r.bic_noise,
+            "threshold": CFG.threshold_of(r.process),
             "f_s": r.f_s, "wall_s": time.perf_counter() - t, "error": ""}
 
 
@@ -64,11 +67,14 @@ def main() -> None:
     # a dead PV (score inf) has no load score: the veto leaves it
     df["score_veto"] = np.where(np.isfinite(df.score), np.fmin(df.score, df.score_load),
                                 df.score)
+    df["score_select"] = np.where(df.bic_noise < 0, df.score_load, df.score_veto)
     df.to_csv(out / "dev_scores.csv", index=False)
     print(f"AUC score {auc(df.score, df.sticky):.3f}, with the veto "
-          f"{auc(df.score_veto, df.sticky):.3f}, stick1_index "
-          f"{auc(df.stick1_index, df.sticky):.3f} on {len(df)} loops")
-    for col in ("score", "score_veto"):
+          f"{auc(df.score_veto, df.sticky):.3f}, selected (the default) "
+          f"{auc(df.score_select, df.sticky):.3f}, stick1_index "
+          f"{auc(df.stick1_index, df.sticky):.3f} on {len(df)} loops; load model chosen on "
+          f"{int((df.bic_noise < 0).sum())}")
+    for col in ("score", "score_veto", "score_select"):
         hit = df[col] > df.threshold.fillna(CFG.threshold)
         print(f"{col}: sticky detected {int((hit & (df.sticky == 1)).sum())}/"
               f"{int((df.sticky == 1).sum())}, clean flagged {int((hit & (df.sticky == 0)).sum())}/"

@@ -133,8 +133,9 @@ def test_known_f_s_is_recovered_with_the_defaults(sticky_fopdt):
     assert abs(r.f_s - 1.0) <= 0.3 and r.f_s_lo <= r.f_s <= r.f_s_hi
     assert any(note.startswith("gdp f_s") for note in r.notes), r.notes
     assert r.valve_model == "model1" and r.bic_he >= 0 and r.S == r.J == r.f_s
-    # the drifting-load veto (the default) ran on the detected loop and kept it
-    assert np.isfinite(r.score_load) and THRESHOLD < r.score <= r.score_load
+    # the disturbance model was chosen (load_check="select", the default): the grid's
+    # here, the one the MILP refines
+    assert np.isfinite(r.score_load) and r.bic_noise > 0 and r.noise_model == "grid"
 
 
 # slow (two loops a kind, the defaults: about 60 s on the loaded machine); the default
@@ -341,8 +342,9 @@ def test_external_oscillation_with_a_healthy_valve_is_not_sticky(tmp_path):
     loop = random_loop("fopdt", 0.0, 0.05, 0, scenario="oscillation")
     path = tmp_path / "osc.csv"
     write_loop_csv(simulate_loop(loop), path)
-    r = identify(read_loop(path), IdentConfig(process="fopdt", refine="none"))
-    assert not r.sticky and r.score < THRESHOLD
+    cfg = IdentConfig(process="fopdt", refine="none")
+    r = identify(read_loop(path), cfg)
+    assert not r.sticky and r.score < cfg.threshold_of("fopdt")
     assert r.osc_period == pytest.approx(loop.osc_period, rel=0.1)
 
 
@@ -384,6 +386,22 @@ def test_integrator_with_a_slow_load_is_an_integrator():
             old = {k: _Fitter(u, y, 10.0, k, cfg).best(0.0)[0] for k in bic}
             n = len(y) - max(cfg.delays) - 2
             assert n * math.log(old["fopdt"]) < n * math.log(old["integrating"]) + math.log(n)
+
+
+def test_sticky_valve_with_a_load_gets_f_s_from_the_load_model(tmp_path):
+    # f_s 1 %, sigma_v 0.05, a 4.7 % random-walk load and a 1 % oscillation at the valve:
+    # the grid's own profile is lowest at f_s 9.6 % (the stuck valve explains the load);
+    # the drifting-load model fits the loop better without stiction (BIC), so score and
+    # f_s are its own: 1.00 %
+    path = tmp_path / "both.csv"
+    write_loop_csv(simulate_loop(random_loop("fopdt", 1.0, 0.05, 3003, scenario="both")), path)
+    log = read_loop(path)
+    grid = identify(log, IdentConfig(process="fopdt", refine="none", load_check="off"))
+    assert grid.f_s > 5.0
+    r = identify(log, IdentConfig(process="fopdt", refine="none"))
+    assert r.noise_model == "load" and r.bic_noise < 0
+    assert abs(r.f_s - 1.0) <= 0.15 and r.f_s_lo <= r.f_s <= r.f_s_hi
+    assert r.sticky and r.score == r.score_load
 
 
 def test_load_model_prefers_a_healthy_valve_where_the_grid_sees_a_stuck_one():

@@ -54,6 +54,7 @@ def run_file(path: str, cfg: IdentConfig) -> dict:
             "f_s_lo": r.f_s_lo, "f_s_hi": r.f_s_hi, "method": r.method, "notes": r.notes,
             "valve_model": r.valve_model, "S": r.S, "J": r.J, "f_s_model1": r.f_s_model1,
             "load": r.load, "osc_amp": r.osc_amp, "osc_period": r.osc_period,
+            "noise_model": r.noise_model, "score_load": r.score_load,
             "n_manual": log.n_manual, "n_total": log.n_total, "segment": log.segment,
             "params": {k: v for k, v in r.params.items() if k != "theta"},
             "series": {"time_s": log.time_s.tolist(), "op": log.op.tolist(),

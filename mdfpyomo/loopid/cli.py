@@ -78,9 +78,11 @@ def add_parser(subparsers) -> None:
                    help="write the f_s found into FILE's [stiction] table (created if "
                         "missing; its other values kept); needs one identified loop")
     p.add_argument("--threshold", type=number, default=None, metavar="SCORE",
-                   help="score above which a self-regulating loop is sticky (default 6)")
+                   help="score above which a self-regulating loop is sticky (default 4 "
+                        "with --load-check select or veto, 6 with report or off)")
     p.add_argument("--threshold-integrating", type=number, default=None, metavar="SCORE",
-                   help="that of an integrating (level) loop (default 10)")
+                   help="that of an integrating (level) loop (default 4; 10 with report "
+                        "or off)")
     p.add_argument("--process", choices=("auto", "fopdt", "integrating"), default="auto",
                    help="process model: auto (L loops integrating, F/P/PD/T FOPDT, else by "
                         "fit; default), fopdt or integrating")
@@ -89,11 +91,13 @@ def add_parser(subparsers) -> None:
                         "disjunctions of model (1) over a window (Gurobi, the default), "
                         "smooth = model (2)-(3) with continuation (Ipopt), none = the grid "
                         "alone; docs/stiction-id.md")
-    p.add_argument("--load-check", choices=("veto", "report", "off"), default="veto",
-                   help="model (1) judged against a healthy valve plus a drifting load too: "
-                        "veto = a sticky loop's score is the lower of the two (the default), "
-                        "report = both kept, the grid's score decides, off = not computed; "
-                        "docs/stiction-id.md")
+    p.add_argument("--load-check", choices=("select", "veto", "report", "off"),
+                   default="select",
+                   help="the drifting-load model: select = the disturbance model (the "
+                        "grid's or the drifting load's) by the BIC of the fits without "
+                        "stiction, score and f_s from it (the default); veto = a sticky "
+                        "loop's score is the lower of the two; report = both kept, the "
+                        "grid's score decides; off = not computed; docs/stiction-id.md")
     add_quiet(p)
     p.set_defaults(func=run)
 
@@ -114,10 +118,13 @@ def run(args) -> int:
         raise PathError(f"{', '.join(args.paths)}: no loop files (*.txt, *.csv, *.tsv)")
     out = Path(args.out)
     cfg_kw = {"process": args.process, "refine": args.refine, "load_check": args.load_check}
+    # the thresholds of the score the --load-check mode gives (IdentConfig.threshold_of)
+    by_load = args.load_check in ("select", "veto")
     if args.threshold is not None:
-        cfg_kw["threshold"] = args.threshold
+        cfg_kw["threshold_load" if by_load else "threshold"] = args.threshold
     if args.threshold_integrating is not None:
-        cfg_kw["threshold_integrating"] = args.threshold_integrating
+        cfg_kw["threshold_load_integrating" if by_load else "threshold_integrating"] = \
+            args.threshold_integrating
     cfg = IdentConfig(**cfg_kw)
     results, summary = run_files(files, cfg, workers=args.workers, scheduler=args.scheduler,
                                  progress=lambda line: print(line, flush=True))

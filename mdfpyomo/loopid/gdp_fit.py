@@ -4,12 +4,12 @@ The grid of :mod:`mdfpyomo.loopid.identify` tries 251 values of f_s; between
 two of them a different slip sequence, and so a lower SSE, may hide (the
 profile of the exact model (1) is piecewise constant and its dips are narrow).
 This module asks the question with f_s a continuous unknown.  With the grid's
-process fit held (lag a, dead time d, noise rho, gain K, c0, c1, phi, and the
+process fit held (lag a, dead time d, noise rho and ma, gain K, c0, c1, phi, and the
 disturbance estimate D gamma of :mod:`mdfpyomo.loopid.model`) the
 predicted PV is linear in the valve positions x, so over the samples
 k0..k0+W-1::
 
-    min over f_s, x, y   sum_k |e(k)|,   e(k) = r(k) - rho r(k-1)
+    min over f_s, x, y   sum_k |e(k)|,   e(k) = r(k) - rho r(k-1) + ma e(k-1)
     r(k)  = PV(k) - K z(k) - c0 - c1 k/N - phi_1 PV(k-1) - phi_2 PV(k-2) - D(k) gamma
     z(k)  = a z(k-1) + (1 - a) x(k-1-d)   (FOPDT; integrator: z(k-1) + ts (x(k-1-d) - x(0)))
     [ stuck: |u(k) - x(k-1)| <= f_s, x(k) = x(k-1) ]  v  [ up: u(k) - x(k-1) >= f_s + eps,
@@ -86,7 +86,7 @@ def build_model(fitter, p: dict, k0: int, width: int, fs_max: float):
     """
     u, y, kind, ts = fitter.u, fitter.y, fitter.kind, fitter.ts
     n = len(u)
-    d, rho = int(p["d"]), float(p["rho"])
+    d, rho, ma = int(p["d"]), float(p["rho"]), float(p.get("ma", 0.0))
     theta = np.asarray(p["theta"], dtype=float)
     nb = 2 if kind == "fopdt" else 3
     K, c0 = theta[0], theta[1]
@@ -135,8 +135,18 @@ def build_model(fitter, p: dict, k0: int, width: int, fs_max: float):
     # |e| as e_pos + e_neg: an MILP (module docstring: why not the squares)
     m.e_pos = pyo.Var(m.fitted, bounds=(0, None), initialize=0.0)
     m.e_neg = pyo.Var(m.fitted, bounds=(0, None), initialize=0.0)
+    # the noise model's MA part: e(k) - ma e(k-1) is the AR-whitened residual; before
+    # the window e is the grid fit's (a number)
+    e_grid = fitter.residuals(p)
+
+    def e_prev(k):
+        if k - 1 in m.fitted:
+            return m.e_pos[k - 1] - m.e_neg[k - 1]
+        j = k - 1 - fitter.skip - 1
+        return float(e_grid[j]) if j >= 0 else 0.0
+
     m.e_eqn = pyo.Constraint(m.fitted, rule=lambda m, k: m.e_pos[k] - m.e_neg[k]
-                             == r(k) - rho * r(k - 1))
+                             - ma * e_prev(k) == r(k) - rho * r(k - 1))
     m.sae = pyo.Objective(expr=sum(m.e_pos[k] + m.e_neg[k] for k in m.fitted))
     cfg = mip.StickSlipConfig(f_s=0.0, lo=lo, hi=hi)
     bigm = mip.big_m_values(m.valve, cfg, f_s_max=fs_max)
@@ -150,7 +160,7 @@ def build_model(fitter, p: dict, k0: int, width: int, fs_max: float):
             disjunct.binary_indicator_var.set_value(1 if name == pattern else 0)
         m.valve.u_a["v", j].set_value(float(x_grid[k]))
     for k in m.fitted:
-        e = pyo.value(r(k) - rho * r(k - 1))
+        e = pyo.value(r(k) - rho * r(k - 1) + ma * e_prev(k))
         m.e_pos[k].set_value(max(e, 0.0))
         m.e_neg[k].set_value(max(-e, 0.0))
     m.window = (k0, width)

@@ -24,7 +24,8 @@ on the real sticky loops they explain the stuck valve's OP wander as a load;
 docs/stiction-id.md).  D is the
 same in the fits with and without stiction, so the score asks whether the valve
 explains more than "no stiction plus that disturbance".
-The residual r = PV - PV^ is taken as AR(1) noise, so the fit minimises the
+The residual r = PV - PV^ is taken as AR(1) noise (ARMA(1, 1) with ``mas``: e(k) =
+r(k) - rho r(k-1) + ma e(k-1); off by default), so the fit minimises the
 whitened residual e(k) = r(k) - rho r(k-1), rho on a grid: up to 0.9 for a
 self-regulating process (a stationary disturbance), up to 0.995 for an integrating
 one (its load disturbance is integrated)::
@@ -57,9 +58,20 @@ and replaces model (1) if its BIC, N ln SSE + ln N for the extra f_d, is lower
 A loop of unknown kind (a plain CSV) is fitted as both processes with stiction; the
 kind is then chosen by output-error fits with one ARIMA-type noise family and the
 load at the valve through each process (:mod:`mdfpyomo.loopid.kind`), because in the
-fits above the FOPDT's PV lags nest the integrator.  On a loop found sticky the score
-under a drifting-load model (:mod:`mdfpyomo.loopid.load_score`) can veto the
-detection: the score becomes the lower of the two (``load_check``).
+fits above the FOPDT's PV lags nest the integrator.
+
+The disturbance model (``load_check="select"``, the default): the same positions
+are also judged by a drifting-load model (:mod:`mdfpyomo.loopid.load_score`:
+output error, ARIMA-type noise), and the model whose fit *without* stiction has
+the lower BIC, ``N ln(SSE / N) + p ln N`` (both SSEs of one-step prediction errors
+of PV), gives the score, f_s and its interval: "stiction against no stiction plus
+that disturbance".  Where the grid's model wins, its score is kept only as far as
+the load model agrees (score = min(grid, load): a drifting load is the grid's
+classic false alarm); the refinement, the widening and He's model then run on it
+as before.  Where the load model wins, the score and f_s are its own, He's model is
+fitted under it, and the grid-model steps are skipped.  The thresholds of that
+score are ``threshold_load*`` (``load_check="veto"``: always the lower of the two
+scores; ``report``/``off``: the grid's score and ``threshold*``).
 
 A PV that never changes while OP moves is a valve that never slipped
 (:func:`_never_moved`).
@@ -72,12 +84,13 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.signal import lfilter
 from scipy.stats import chi2
 
 from mdfpyomo.estimation.hac import andrews_bandwidth, long_run_sum
 from mdfpyomo.loopid import intervals
 from mdfpyomo.loopid.kind import select_kind
-from mdfpyomo.loopid.load_score import load_score
+from mdfpyomo.loopid.load_score import load_fit
 from mdfpyomo.loopid.model import (
     disturbance_basis,
     oscillation_frequency,
@@ -91,10 +104,17 @@ THRESHOLD = 6.0
 #: That of an integrating process: its stiction-free scores run higher (the fit with
 #: stiction explains part of an integrated load disturbance; docs/stiction-id.md).
 THRESHOLD_INTEGRATING = 10.0
+#: The thresholds of the score min(grid, drifting load) (load_check "select", the default,
+#: or "veto"): a lower score by construction, re-chosen on the development check with
+#: loads and oscillations (docs/stiction-id.md).
+THRESHOLD_LOAD = 4.0
+THRESHOLD_LOAD_INTEGRATING = 4.0
 #: Kinds of process model.
 PROCESS_KINDS = ("fopdt", "integrating")
 #: Refinements of the grid's f_s (IdentConfig.refine).
 REFINEMENTS = ("none", "smooth", "gdp")
+#: Uses of the drifting-load model (IdentConfig.load_check).
+LOAD_CHECKS = ("select", "veto", "report", "off")
 
 
 @dataclass(frozen=True)
@@ -108,6 +128,10 @@ class IdentConfig:
     fs_max_frac : largest f_s as a fraction of OP's range in the log.
     lags : time constants T / ts of the FOPDT, samples.
     delays : dead times d, samples.
+    kind_delays : those of the process-kind model (:mod:`mdfpyomo.loopid.kind`): every
+        short one, because there a dead time off the grid is taken up by a FOPDT's lag
+        and by nothing in an integrator (docs/stiction-id.md: integrators with a dead
+        time of 4 samples were taken for FOPDT with the grid above).
     rhos : AR(1) coefficients of the noise model of a self-regulating process
         (a stationary disturbance: rho <= 0.9; measured in docs/stiction-id.md, a
         rho near 1 lets a drifting disturbance explain every OP move the PV does
@@ -116,8 +140,12 @@ class IdentConfig:
         integrated: rho up to 0.995).
     starts : x(-1) - u(0) in units of f_s.
     level : confidence level of the f_s interval.
-    threshold : score above which a loop with a self-regulating process is sticky.
+    threshold : score above which a loop with a self-regulating process is sticky, for
+        the grid's score alone (``load_check`` ``report`` or ``off``; also the dryer
+        flaps' threshold, :mod:`mdfpyomo.estimation.positions`).
     threshold_integrating : that for an integrating process.
+    threshold_load, threshold_load_integrating : those of the score min(grid, drifting
+        load) that ``load_check`` ``select`` (the default) and ``veto`` give.
     refine : refine the f_s of a loop the grid finds sticky in Pyomo: ``gdp`` (the
         default) with the disjunctions of model (1) and Gurobi, ``smooth`` with the
         smoothed model (2)-(3) and continuation, or ``none`` (docs/stiction-id.md
@@ -143,11 +171,14 @@ class IdentConfig:
     hac : widen the f_s interval by what the residuals show (the likelihood ratio
         deflated by the Newey-West inflation of the loss differences,
         :func:`hac_interval`).
-    load_check : the score under a drifting-load model
-        (:mod:`mdfpyomo.loopid.load_score`): ``veto`` (the default: on a loop the
-        grid finds sticky, the score becomes the lower of the two), ``report``
-        (``Identification.score_load`` on every loop, the grid's score decides), or
-        ``off``.
+    load_check : the drifting-load model (:mod:`mdfpyomo.loopid.load_score`):
+        ``select`` (the default: the disturbance model, the grid's or the drifting
+        load's, by the BIC of their fits without stiction; score, f_s and interval
+        are the chosen one's), ``veto`` (on a loop the grid finds sticky, the score
+        becomes the lower of the two), ``report`` (``Identification.score_load`` on
+        every loop, the grid's score decides), or ``off``.
+    mas : MA roots of the grid's noise model, ``e = (1 - rho B) r / (1 - ma B)``
+        (one value, 0: the AR(1) model alone).
     """
 
     n_fs: int = 240
@@ -155,12 +186,16 @@ class IdentConfig:
     fs_max_frac: float = 1.5
     lags: tuple = (0.5, 1.0, 2.0, 3.5, 6.0, 10.0, 16.0, 25.0, 40.0, 70.0, 120.0)
     delays: tuple = (0, 1, 2, 3, 5, 8, 12, 18)
+    kind_delays: tuple = (0, 1, 2, 3, 4, 5, 6, 7, 8, 10, 12, 15, 18)
     rhos: tuple = (0.0, 0.5, 0.8, 0.9)
     rhos_integrating: tuple = (0.0, 0.5, 0.8, 0.9, 0.95, 0.98, 0.995)
+    mas: tuple = (0.0,)
     starts: tuple = (-1.0, -0.5, 0.0, 0.5, 1.0)
     level: float = 0.95
     threshold: float = THRESHOLD
     threshold_integrating: float = THRESHOLD_INTEGRATING
+    threshold_load: float = THRESHOLD_LOAD
+    threshold_load_integrating: float = THRESHOLD_LOAD_INTEGRATING
     refine: str = "gdp"
     ar_pv: int = 2
     process: str = "auto"
@@ -170,10 +205,15 @@ class IdentConfig:
     two_parameter: bool = True
     fd_ratios: tuple = (0.25, 0.5, 0.75)
     hac: bool = True
-    load_check: str = "veto"
+    load_check: str = "select"
 
     def threshold_of(self, process: str) -> float:
-        """The detection threshold for a loop with ``process`` (a PROCESS_KINDS name)."""
+        """The detection threshold for a loop with ``process`` (a PROCESS_KINDS name):
+        ``threshold_load*`` where the score is the lower of the grid's and the
+        drifting-load model's (``load_check`` ``select`` or ``veto``), else ``threshold*``."""
+        if self.load_check in ("select", "veto"):
+            return (self.threshold_load_integrating if process == "integrating"
+                    else self.threshold_load)
         return self.threshold_integrating if process == "integrating" else self.threshold
 
     def __post_init__(self):
@@ -181,8 +221,9 @@ class IdentConfig:
             raise ValueError(f"unknown process {self.process!r}")
         if self.select not in ("load", "stiction", "linear"):
             raise ValueError(f"unknown process selection {self.select!r}")
-        if self.load_check not in ("off", "report", "veto"):
-            raise ValueError(f"unknown load_check {self.load_check!r}; use off, report, veto")
+        if self.load_check not in LOAD_CHECKS:
+            raise ValueError(f"unknown load_check {self.load_check!r}; use "
+                             f"{', '.join(LOAD_CHECKS)}")
         if self.refine not in REFINEMENTS:
             raise ValueError(f"unknown refinement {self.refine!r}; use {', '.join(REFINEMENTS)}")
 
@@ -225,6 +266,10 @@ class Identification:
         oscillation term (0 and inf without one).
     score_load : the score under the drifting-load model (``IdentConfig.load_check``;
         nan where it was not computed).
+    noise_model : ``grid`` or ``load``: the disturbance model score and f_s come
+        from (``load_check="select"``).
+    bic_noise : BIC of the drifting-load model's fit without stiction minus the
+        grid's (< 0: the load model; nan where not computed).
     """
 
     process: str
@@ -258,6 +303,9 @@ class Identification:
     osc_amp: float = 0.0
     osc_period: float = math.inf
     score_load: float = math.nan
+    noise_model: str = "grid"
+    bic_noise: float = math.nan
+    load_fit: object = field(default=None, repr=False)
 
 
 def op_span(op: np.ndarray) -> tuple[float, float]:
@@ -295,6 +343,9 @@ class _Fitter:
         self.u, self.y, self.ts, self.kind, self.cfg = u, y, ts, kind, cfg
         self.rhos = np.asarray(cfg.rhos if kind == "fopdt" else cfg.rhos_integrating,
                                dtype=float)
+        self.mas = tuple(float(t) for t in cfg.mas)
+        # the noise configurations, in the order of _fit_all's rows: (ma, rho)
+        self.noise = [(t, float(r)) for t in self.mas for r in self.rhos]
         self.skip = max(cfg.delays) + 1
         self.lags = cfg.lags if kind == "fopdt" else (math.inf,)
         self.D = np.empty((len(y), 0)) if D is None else D
@@ -308,17 +359,20 @@ class _Fitter:
         F[:, lagged] -= y.mean()
         F[:, -1] -= y.mean()
         F[:, :-1] /= np.maximum(np.linalg.norm(F[:, :-1], axis=0), 1e-300)
-        self._F1, self._F0 = F[self.skip + 1:], F[self.skip:-1]
-        F1, F0 = self._F1, self._F0
         q = F.shape[1] - 1
+        self._F = {}
         self._shared = []
-        for rho in self.rhos:
-            Fw = F1 - rho * F0
-            G = Fw.T @ Fw
-            Gff, gfy = G[:q, :q], G[:q, q]
-            M = np.linalg.pinv(Gff, rcond=1e-12)
-            w = M @ gfy
-            self._shared.append((M, w, float(G[q, q] - gfy @ w)))
+        for t in self.mas:
+            Ft = _ma_filter(F, t)
+            F1, F0 = Ft[self.skip + 1:], Ft[self.skip:-1]
+            self._F[t] = (F1, F0)
+            for rho in self.rhos:
+                Fw = F1 - rho * F0
+                G = Fw.T @ Fw
+                Gff, gfy = G[:q, :q], G[:q, q]
+                M = np.linalg.pinv(Gff, rcond=1e-12)
+                w = M @ gfy
+                self._shared.append((M, w, float(G[q, q] - gfy @ w)))
 
     def best(self, f_s: float, f_d: float = 0.0):
         """(sse, params) of the best fit with static band f_s (and He's f_d), OP units."""
@@ -338,10 +392,11 @@ class _Fitter:
                 best = (v, (s0, r, j), x)
         sse, (s0, r, j), x = best
         lag, d = self.combos[j]
-        theta = self._theta(x, lag, d, float(self.rhos[r]))
+        ma, rho = self.noise[r]
+        theta = self._theta(x, lag, d, rho, ma)
         nb = 2 if self.kind == "fopdt" else 3
         nt = nb + self.cfg.ar_pv
-        p = {"s0": s0, "lag": lag, "d": d, "rho": float(self.rhos[r]),
+        p = {"s0": s0, "lag": lag, "d": d, "rho": rho, "ma": ma,
              "theta": theta[:nt].tolist(), "dist": theta[nt:].tolist(), "f_s": f_s,
              "K": float(theta[0]), "c0": float(theta[1])}
         if f_d:
@@ -371,35 +426,39 @@ class _Fitter:
 
     def _fit_all(self, x: np.ndarray) -> np.ndarray:
         """Whitened SSE for every rho and (lag, d): sse[rho, combo] (class docstring)."""
-        Z = self._z(x) - x[0]           # a shift the constant takes (precision)
-        Z1, Z0 = Z[self.skip + 1:], Z[self.skip:-1]
-        F1, F0 = self._F1, self._F0
-        q = F1.shape[1] - 1
-        z11 = np.einsum("nj,nj->j", Z1, Z1)
-        z10 = np.einsum("nj,nj->j", Z1, Z0)
-        z00 = np.einsum("nj,nj->j", Z0, Z0)
-        # einsum, not BLAS: OpenBLAS threads these small products and, on a machine
-        # whose cores are busy, waits for them (7 times slower, measured)
-        c11 = np.einsum("nj,nq->jq", Z1, F1)
-        c00 = np.einsum("nj,nq->jq", Z0, F0)
-        c10 = np.einsum("nj,nq->jq", Z1, F0) + np.einsum("nj,nq->jq", Z0, F1)
-        sse = np.empty((len(self.rhos), Z.shape[1]))
-        for i, rho in enumerate(self.rhos):
-            M, w, yy = self._shared[i]
-            zz = z11 - 2 * rho * z10 + rho ** 2 * z00
-            zF = c11 - rho * c10 + rho ** 2 * c00
-            zf, zy = zF[:, :q], zF[:, q]
-            num = zy - zf @ w
-            den = zz - np.einsum("jp,jp->j", zf @ M, zf)
-            # a z inside the shared columns' span explains nothing more
-            ok = den > 1e-9 * np.maximum(zz, 1e-300)
-            sse[i] = yy - np.where(ok, num ** 2 / np.where(ok, den, 1.0), 0.0)
+        Z0_all = self._z(x) - x[0]       # a shift the constant takes (precision)
+        sse = np.empty((len(self.noise), Z0_all.shape[1]))
+        i = 0
+        for t in self.mas:
+            Z = _ma_filter(Z0_all, t)
+            Z1, Z0 = Z[self.skip + 1:], Z[self.skip:-1]
+            F1, F0 = self._F[t]
+            q = F1.shape[1] - 1
+            z11 = np.einsum("nj,nj->j", Z1, Z1)
+            z10 = np.einsum("nj,nj->j", Z1, Z0)
+            z00 = np.einsum("nj,nj->j", Z0, Z0)
+            # (N x combos)' (N x q+1) products by BLAS: at these sizes OpenBLAS stays on
+            # one thread, and einsum's own loop cost 8 times the CPU (measured 2026-12-22)
+            c11 = Z1.T @ F1
+            c00 = Z0.T @ F0
+            c10 = Z1.T @ F0 + Z0.T @ F1
+            for rho in self.rhos:
+                M, w, yy = self._shared[i]
+                zz = z11 - 2 * rho * z10 + rho ** 2 * z00
+                zF = c11 - rho * c10 + rho ** 2 * c00
+                zf, zy = zF[:, :q], zF[:, q]
+                num = zy - zf @ w
+                den = zz - np.einsum("jp,jp->j", zf @ M, zf)
+                # a z inside the shared columns' span explains nothing more
+                ok = den > 1e-9 * np.maximum(zz, 1e-300)
+                sse[i] = yy - np.where(ok, num ** 2 / np.where(ok, den, 1.0), 0.0)
+                i += 1
         return np.maximum(sse, 0.0)
 
-    def _theta(self, x, lag, d, rho) -> np.ndarray:
+    def _theta(self, x, lag, d, rho, ma=0.0) -> np.ndarray:
         """[K, the shared columns' coefficients] of one combo by whitened least squares."""
         z = response(x, self.kind, lag, d, self.ts)
-        A = np.column_stack([z, self._fixed()])
+        A = _ma_filter(np.column_stack([z, self._fixed()]), ma)
         A1, A0 = A[self.skip + 1:], A[self.skip:-1]
         Aw = A1 - rho * A0
         theta, *_ = np.linalg.lstsq(Aw[:, :-1], Aw[:, -1], rcond=None)
@@ -409,7 +468,7 @@ class _Fitter:
         """The whitened residuals e(k) of the fit ``p`` (the samples the SSE sums)."""
         x = self.positions(p["f_s"], p["s0"], p.get("f_d", 0.0))
         z = response(x, self.kind, p["lag"], p["d"], self.ts)
-        A = np.column_stack([z, self._fixed()])
+        A = _ma_filter(np.column_stack([z, self._fixed()]), p.get("ma", 0.0))
         A1, A0 = A[self.skip + 1:], A[self.skip:-1]
         Aw = A1 - p["rho"] * A0
         theta = np.concatenate([p["theta"], p.get("dist", [])])
@@ -446,6 +505,13 @@ class _Fitter:
     @property
     def n(self) -> int:
         return len(self.y) - self.skip - 1
+
+
+def _ma_filter(a: np.ndarray, ma: float) -> np.ndarray:
+    """``a`` filtered by 1 / (1 - ma B) along axis 0 (the noise model's MA root; 0: a copy)."""
+    if ma == 0.0:
+        return a.copy()
+    return lfilter([1.0], [1.0, -ma], a, axis=0)
 
 
 def choose_process(log: LoopLog, cfg: IdentConfig) -> str:
@@ -493,7 +559,22 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     def identify_as(k: str):
         fk = _Fitter(u, y, log.ts, k, cfg, D)
         pk = profile_fs(fk, float(np.ptp(u)), span, cfg)
-        return fk, pk, _from_profile(pk, fk, k, span, cfg)
+        rk = _from_profile(pk, fk, k, span, cfg)
+        if cfg.load_check == "select" and math.isfinite(rk.score):
+            # the disturbance model by the fits without stiction: the grid's (AR(1)
+            # noise, PV lags) or the drifting load's (output error, ARIMA-type noise);
+            # score, f_s, interval and positions are then the chosen model's, and so
+            # are the positions the process kind is judged at (docs/stiction-id.md: on
+            # sticky loops with a load the grid's f_s was a stuck valve of 5-10 %)
+            lf = load_fit(fk, pk, k, cfg, omega)
+            rk.score_load, rk.bic_noise = lf.score, _bic_noise(fk, pk, lf)
+            if rk.bic_noise < 0:
+                _use_load_fit(rk, lf, pk, fk, span, cfg)
+            else:
+                # the grid's model, whose classic false alarm is a drifting load: its
+                # score is kept only as far as the load model agrees (as "veto")
+                _veto(rk, cfg, lf.score)
+        return fk, pk, rk
 
     if kind == "by-fit":
         # both processes with stiction, then the kind by a model that judges them with
@@ -503,7 +584,7 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
         fits = {k: identify_as(k) for k in PROCESS_KINDS}
         if cfg.select == "load":
             kind, _ = select_kind(y, {k: r.x_sim for k, (_, _, r) in fits.items()}, log.ts,
-                                  cfg.lags, cfg.delays, omega)
+                                  cfg.lags, cfg.kind_delays, omega)
         else:
             # judged at each one's f_s without the disturbance basis: its slow cosines
             # let an integrator follow a self-regulating loop (measured: 3 of 9 FOPDT
@@ -517,15 +598,23 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
         fitter, prof, res = fits[kind]
     else:
         fitter, prof, res = identify_as(kind)
-    # model (1) against "a healthy valve plus a drifting load" (load_score.py), before
-    # the refinement so that a vetoed loop does not pay for it; "veto" (the default)
-    # lets it clear the loop: it clears clean loops with a load that the grid flags
-    # (31.4 -> 1.2) at the cost of real sticky logs that slip once (docs/stiction-id.md:
-    # a false alarm pulls a good valve)
-    score_load = math.nan
-    if cfg.load_check != "off" and (cfg.load_check == "report" or res.sticky) and \
-            math.isfinite(res.score):
-        score_load = load_score(fitter, prof, kind, cfg, omega)[0]
+    if res.noise_model == "load":
+        # the drifting-load model's answer (load_check="select"): the refinement and the
+        # widening below are the grid model's; He's model is fitted under this one
+        if cfg.two_parameter and res.sticky:
+            res = _two_parameter(res, fitter, span, cfg, res.load_fit)
+        _describe_disturbance(res, fitter, cfg, omega, log.ts)
+        res.wall_s = time.perf_counter() - t0
+        return res
+    # with "veto", model (1) against "a healthy valve plus a drifting load"
+    # (load_score.py) before the refinement, so that a vetoed loop does not pay for it:
+    # it clears clean loops with a load that the grid flags (31.4 -> 1.2) at the cost of
+    # real sticky logs that slip once (docs/stiction-id.md)
+    score_load = res.score_load if cfg.load_check == "select" else math.nan
+    if cfg.load_check in ("veto", "report") and (cfg.load_check == "report" or res.sticky) \
+            and math.isfinite(res.score):
+        lf = load_fit(fitter, prof, kind, cfg, omega)
+        score_load, res.bic_noise = lf.score, _bic_noise(fitter, prof, lf)
     _veto(res, cfg, score_load)
     if cfg.refine != "none" and res.sticky:
         if cfg.refine == "smooth":
@@ -543,9 +632,9 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
             # alone decides f_s, the score and the interval
             for f in np.append(np.geomspace(f_new / 1.05, f_new * 1.05, 13), f_new):
                 prof.setdefault(float(f), fitter.best(float(f)))
-            notes, grid_f_s = res.notes, res.f_s
+            old, grid_f_s = res, res.f_s
             res = _from_profile(prof, fitter, kind, span, cfg)
-            res.notes = notes
+            res.notes, res.score_load, res.bic_noise = old.notes, old.score_load, old.bic_noise
             if res.f_s != grid_f_s:
                 res.method = f"grid+{cfg.refine}"
     _veto(res, cfg, score_load)
@@ -563,13 +652,54 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
     return res
 
 
+def _grid_n_params(fitter: _Fitter) -> int:
+    """The grid model's parameters besides f_s and s0: K, c0 (c1), the PV lags, the
+    disturbance columns, the lag (FOPDT), d, rho (and the MA root if it has a grid)."""
+    nb = 2 if fitter.kind == "fopdt" else 3
+    return (nb + fitter.cfg.ar_pv + fitter.D.shape[1] + (1 if fitter.kind == "fopdt" else 0)
+            + 2 + (1 if len(fitter.mas) > 1 else 0))
+
+
+def _bic_noise(fitter: _Fitter, prof: dict, lf) -> float:
+    """BIC of the drifting-load model's fit without stiction minus the grid's.
+
+    Both SSEs are of one-step prediction errors of PV (monic whitening filters),
+    so N ln(SSE / N) + p ln N compares them as Gaussian likelihoods.
+    """
+    n1, n2 = fitter.n, lf.n
+    b1 = n1 * math.log(max(prof[0.0][0], 1e-300) / n1) + _grid_n_params(fitter) * math.log(n1)
+    b2 = n2 * math.log(max(lf.sse0, 1e-300) / n2) + lf.n_params * math.log(n2)
+    return float(b2 - b1)
+
+
+def _use_load_fit(res: Identification, lf, prof: dict, fitter: _Fitter, span: float,
+                  cfg: IdentConfig) -> None:
+    """res becomes the drifting-load model's: score, f_s, its profile interval, positions."""
+    fs = np.array(sorted(lf.profile))
+    sse = np.array([lf.profile[f] for f in fs])
+    ib = int(np.argmin(sse))
+    lo, hi = profile_interval(fs, sse, lf.n, ib, cfg.level)
+    p = dict(prof[fs[ib]][1])
+    res.noise_model, res.method, res.load_fit = "load", "load", lf
+    res.score = lf.score
+    res.sticky = res.score > cfg.threshold_of(res.process)
+    res.f_s = res.f_s_model1 = res.S = res.J = 100 * fs[ib] / span
+    res.f_s_lo = res.f_s_lo_profile = 100 * lo / span
+    res.f_s_hi = res.f_s_hi_profile = 100 * hi / span
+    res.sse0, res.sse1, res.params = lf.sse0, lf.sse_min, p
+    res.profile = (100 * fs / span, sse)
+    res.pv_sim, res.x_sim = fitter.simulate(p)
+
+
 def _veto(res: Identification, cfg: IdentConfig, score_load: float) -> None:
-    """res.score_load; with ``load_check="veto"`` the score the lower of the two."""
+    """res.score_load; with ``load_check`` ``veto`` or ``select`` the score the lower of
+    the two, and ``sticky`` by the thresholds of that score."""
     res.score_load = score_load
-    if cfg.load_check == "veto" and math.isfinite(score_load) and res.score > score_load:
-        res.notes.append(f"grid score {res.score:.3g}, under a drifting load {score_load:.3g}"
-                         " (load_check veto)")
-        res.score = score_load
+    if cfg.load_check in ("veto", "select") and math.isfinite(score_load):
+        if res.score > score_load:
+            res.notes.append(f"grid score {res.score:.3g}, under a drifting load "
+                             f"{score_load:.3g} (load_check {cfg.load_check})")
+            res.score = score_load
         res.sticky = res.score > cfg.threshold_of(res.process)
 
 
@@ -651,7 +781,7 @@ def hac_interval(prof: dict, fitter, level: float) -> tuple[float, float]:
 
 
 def _two_parameter(res: Identification, fitter: _Fitter, span: float,
-                   cfg: IdentConfig) -> Identification:
+                   cfg: IdentConfig, lf=None) -> Identification:
     """He's (f_s, f_d) against model (1) on a sticky loop: the lower BIC names the valve.
 
     f_s on 17 geometric points over 0.6..2.5 times model (1)'s, f_d = r f_s for
@@ -661,14 +791,17 @@ def _two_parameter(res: Identification, fitter: _Fitter, span: float,
     interval (the profile over f_s with f_d profiled out, widened as model (1)'s),
     params, x_sim and pv_sim become He's: f_s is then He's static band, the band a
     command must leave to move the valve, which is what f_s means in model (1).
+    With ``lf`` (the drifting-load model's fit, where ``load_check="select"`` chose
+    it) the SSEs are that model's and the interval is not widened.
     """
     f1 = res.params["f_s"]
     if not (f1 > 0 and math.isfinite(res.score)):
         return res
-    n = fitter.n
+    n = fitter.n if lf is None else lf.n
+    best = fitter.best if lf is None else (lambda f, fd: _load_best(lf, fitter, res, f, fd))
     he = {}
     for f in np.geomspace(0.6 * f1, 2.5 * f1, 17):
-        he[float(f)] = min((fitter.best(float(f), r * float(f)) for r in cfg.fd_ratios),
+        he[float(f)] = min((best(float(f), r * float(f)) for r in cfg.fd_ratios),
                            key=lambda b: b[0])
     f_he = min(he, key=lambda f: he[f][0])
     sse_he, p_he = he[f_he]
@@ -682,7 +815,7 @@ def _two_parameter(res: Identification, fitter: _Fitter, span: float,
     ib = int(np.argmin(sse))
     lo, hi = profile_interval(fs, sse, n, ib, cfg.level)
     res.f_s_lo_profile, res.f_s_hi_profile = 100 * lo / span, 100 * hi / span
-    if cfg.hac:
+    if cfg.hac and lf is None:
         lo_h, hi_h = hac_interval(he, fitter, cfg.level)
         lo, hi = min(lo, lo_h), max(hi, hi_h)
     res.valve_model = "he"
@@ -691,6 +824,17 @@ def _two_parameter(res: Identification, fitter: _Fitter, span: float,
     res.sse1, res.params = float(sse_he), p_he
     res.pv_sim, res.x_sim = fitter.simulate(p_he)
     return res
+
+
+def _load_best(lf, fitter: _Fitter, res: Identification, f_s: float, f_d: float):
+    """(SSE_a, params) of He's (f_s, f_d) under the drifting-load model, over the starts;
+    params are the grid fit's at the model (1) optimum with the band, start and f_d."""
+    best = (math.inf, None)
+    for s0 in fitter.cfg.starts:
+        v = lf.model.sse(fitter.positions(f_s, s0, f_d))
+        if v < best[0]:
+            best = (v, {**res.params, "f_s": f_s, "f_d": f_d, "s0": s0})
+    return best
 
 
 def _from_profile(prof: dict, fitter: _Fitter, kind: str, span: float,

@@ -27,14 +27,18 @@ model (1) fit, so that neither side chooses the noise alone, and
 
     score_a = 100 ln(SSE_a(OP) / min_{f_s, s0} SSE_a(x(f_s, s0)))
 
-over the f_s of the grid's profile.  The loop's score is min(score, score_a)
-(:func:`mdfpyomo.loopid.identify.identify`): model (1) must explain more than
-either disturbance model does without it.
+over the f_s of the grid's profile (:func:`load_fit`: the whole profile, its
+minimiser and the BIC's parameter count).  With ``load_check="select"`` (the
+default of :func:`mdfpyomo.loopid.identify.identify`) this model gives the loop's
+score and f_s where its fit without stiction has the lower BIC, and otherwise
+bounds the grid's score, min(score, score_a); with ``veto`` the loop's score is
+always min(score, score_a).
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -122,8 +126,36 @@ class LoadProfile:
         return min(self.sse_by_config(x, self.configs).values())
 
 
-def load_score(fitter, prof: dict, kind: str, cfg, omega: float) -> tuple[float, float]:
-    """(score_a, f_s of its minimiser in OP units) of the module docstring.
+@dataclass(frozen=True)
+class LoadFit:
+    """The drifting-load model's profile over the grid's f_s values (OP units).
+
+    Attributes
+    ----------
+    score : score_a of the module docstring.
+    f_s : its minimiser, OP units (0: the linear valve is best).
+    s0 : the start position there, in units of f_s.
+    sse0, sse_min : SSE_a of the linear valve and at the minimiser.
+    n : whitened samples behind each SSE_a.
+    n_params : the model's parameters besides f_s and s0 (for a BIC).
+    profile : f_s -> SSE_a (0 included).
+    model : the :class:`LoadProfile` (its noise configurations chosen), for other
+        position sequences (He's model).
+    """
+
+    score: float
+    f_s: float
+    s0: float
+    sse0: float
+    sse_min: float
+    n: int
+    n_params: int
+    profile: dict
+    model: object = None
+
+
+def load_fit(fitter, prof: dict, kind: str, cfg, omega: float) -> LoadFit:
+    """The profile of the module docstring's model over the f_s of ``prof``.
 
     ``fitter`` is the grid's inner fit (its ``u``, ``y``, ``ts`` and ``positions``),
     ``prof`` its profile (f_s -> (SSE, params)): every f_s of it is tried with the
@@ -135,6 +167,7 @@ def load_score(fitter, prof: dict, kind: str, cfg, omega: float) -> tuple[float,
     lp.choose_configs([fitter.u, x_best])
     sse0 = lp.sse(fitter.u)
     seen = {}
+    out = {0.0: sse0}
     best = (sse0, 0.0)
     for f in sorted(prof):
         if f <= 0:
@@ -143,7 +176,19 @@ def load_score(fitter, prof: dict, kind: str, cfg, omega: float) -> tuple[float,
         key = x.tobytes()
         if key not in seen:
             seen[key] = lp.sse(x)
+        out[f] = seen[key]
         if seen[key] < best[0]:
             best = (seen[key], f)
     score = 100.0 * math.log(max(sse0, 1e-300) / max(best[0], 1e-300))
-    return score, best[1]
+    # K, c0 and c1 (integrator) or the lag (FOPDT); the oscillation's two; d; the
+    # noise's delta, rho, theta
+    n_params = 3 + (2 if omega > 0 else 0) + 1 + 3
+    return LoadFit(score=score, f_s=best[1], s0=prof[best[1]][1]["s0"] if best[1] else 0.0,
+                   sse0=float(sse0), sse_min=float(best[0]), n=len(fitter.y) - SKIP,
+                   n_params=n_params, profile=out, model=lp)
+
+
+def load_score(fitter, prof: dict, kind: str, cfg, omega: float) -> tuple[float, float]:
+    """(score_a, f_s of its minimiser in OP units) of the module docstring (:func:`load_fit`)."""
+    lf = load_fit(fitter, prof, kind, cfg, omega)
+    return lf.score, lf.f_s

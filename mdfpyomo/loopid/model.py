@@ -47,17 +47,20 @@ def stick_slip(u: np.ndarray, f_s: float, x0: float, f_d: float = 0.0) -> np.nda
     -------
     positions x(k), OP units.
     """
-    x = np.empty_like(u)
-    pos = x0
+    # Python floats, not numpy scalars: the per-sample law costs a third as much
+    # (the grid plays about 2400 sequences a loop)
+    cmds = np.asarray(u, dtype=float).tolist()
+    out = []
+    pos = float(x0)
     if f_d == 0.0:
-        for k, uk in enumerate(u):
+        for uk in cmds:
             pos = law.stick_slip(uk, pos, f_s)
-            x[k] = pos
+            out.append(pos)
     else:
-        for k, uk in enumerate(u):
+        for uk in cmds:
             pos = stick_slip_he(uk, pos, f_s, f_d)
-            x[k] = pos
-    return x
+            out.append(pos)
+    return np.array(out, dtype=float)
 
 
 def response(x: np.ndarray, kind: str, lag: float, d: int, ts: float) -> np.ndarray:

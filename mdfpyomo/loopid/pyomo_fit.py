@@ -8,9 +8,10 @@ With u(k) = OP, the position x(k) and the band f_s (OP units)::
     FOPDT:      z(k) = a z(k-1) + (1 - a) x(k - 1 - d)    (x before the log: x(-1))
     integrating: z(k) = z(k-1) + ts (x(k - 1 - d) - u(0)),  z(0) = 0
     r(k)   = PV(k) - K z(k) - c0 [- c1 k / n] - phi_1 PV(k-1) - phi_2 PV(k-2)
-    min  sum_{k > skip} (r(k) - rho r(k-1))^2
+    e(k)   = r(k) - rho r(k-1) + ma e(k-1)                 (the grid's noise model)
+    min  sum_{k > skip} e(k)^2
 
-over f_s, K, c0 (c1), phi, a (FOPDT) and the trajectories, with s0, d and rho held at
+over f_s, K, c0 (c1), phi, a (FOPDT) and the trajectories, with s0, d, rho, ma held at
 the grid's values.  Continuation: tau f_s = 3, 10, 30 and then as sharp as the
 AMPL tanh allows (tau (|du| + f_s) <= 350, see mdfpyomo.stiction.tanh_model),
 each solve warm-started from the last.  The smoothed optimum is then checked on
@@ -86,7 +87,16 @@ def build_model(u: np.ndarray, y: np.ndarray, ts: float, kind: str, p: dict, ski
         return y[k] - m.gain * m.z[k] - m.c0 - m.c1 * (k / n) - past
 
     _initialise(m, u, kind, d, s0, float(p["f_s"]), float(pyo.value(m.tau)))
-    m.sse = pyo.Objective(expr=sum((r(k) - rho * r(k - 1)) ** 2 for k in range(skip + 1, n)))
+    ma = float(p.get("ma", 0.0))
+    fitted = range(skip + 1, n)
+    if ma:
+        # e as a Var: the recursion as nested expressions would be N deep
+        m.e = pyo.Var(fitted, initialize=0.0)
+        m.e_eqn = pyo.Constraint(fitted, rule=lambda m, k: m.e[k] == r(k) - rho * r(k - 1) + (
+            ma * m.e[k - 1] if k - 1 in fitted else 0.0))
+        m.sse = pyo.Objective(expr=sum(m.e[k] ** 2 for k in fitted))
+    else:
+        m.sse = pyo.Objective(expr=sum((r(k) - rho * r(k - 1)) ** 2 for k in fitted))
     m.du_bound = du_bound
     return m
 

@@ -104,8 +104,9 @@ def write_report(results: list[dict], summary: dict, out: Path, cfg) -> None:
     names = display_names([r["path"] for r in results])
     lines = [",".join(COLUMNS)]
     md = ["# Stiction from loop data", "",
-          f"Detection threshold: score > {cfg.threshold:g} (self-regulating), "
-          f"> {cfg.threshold_integrating:g} (integrating; docs/stiction-id.md). f_s in % of "
+          f"Detection threshold: score > {cfg.threshold_of('fopdt'):g} (self-regulating), "
+          f"> {cfg.threshold_of('integrating'):g} (integrating; load check "
+          f"{cfg.load_check}; docs/stiction-id.md). f_s in % of "
           "the OP span, interval: profile likelihood, 95 %, widened on a sticky loop by the "
           "residuals' persistence. Valve: model (1), or He's (S, J) where its BIC is lower "
           "(f_s is then He's static band).", "",
