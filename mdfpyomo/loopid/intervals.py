@@ -19,7 +19,9 @@ f_s is a scale (a valve's bands across days spread by a factor, 0.84..8.48 %
 on one valve), so the blocks are compared in logs, l_b = ln f_b, and the
 interval is the t-interval over blocks of Ibragimov and Mueller (2010)
 (estimates on B groups, a t-test with B - 1 degrees of freedom; valid
-under dependence within a block and different variances between blocks):
+under dependence within a block and different variances between blocks, for
+nearly independent block estimates: here they share the whole log's process
+fit, which keeps the interval cheap):
 
     lbar = mean_b l_b,   s^2 = sum_b (l_b - lbar)^2 / (B - 1),
     [exp(lbar - t s / sqrt(B)),  exp(lbar + t s / sqrt(B))],   t = t_{B-1}(1 - alpha/2),
