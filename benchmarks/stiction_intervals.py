@@ -38,7 +38,7 @@ import pandas as pd
 
 from mdfpyomo.estimation.hac import fixed_b_critical, long_run_sum
 from mdfpyomo.loopid import intervals
-from mdfpyomo.loopid.identify import IdentConfig, identify
+from mdfpyomo.loopid.identify import LOAD_CHECKS, IdentConfig, identify
 from mdfpyomo.loopid.reader import read_loop
 from mdfpyomo.loopid.synthetic import (
     SCENARIOS,
@@ -97,7 +97,7 @@ def one(path: Path, cfg: IdentConfig) -> dict:
                "wall_s": time.perf_counter() - t, "cpu_s": time.process_time() - c}
     finally:
         intervals.widen = widen
-    if "prof" not in kept:      # a constant PV: no profile
+    if "prof" not in kept:      # a constant PV, or the drifting-load model's answer
         return row
     prof, fitter, span = kept["prof"], kept["fitter"], kept["span"]
     nw_lo, nw_hi = kept["nw"]
@@ -152,7 +152,9 @@ def main() -> None:
     ap.add_argument("--tag", default="2411FIC20102")
     ap.add_argument("--synthetic", action="store_true")
     ap.add_argument("--seed", type=int, default=2600)
-    ap.add_argument("--load-check", default="report", choices=("off", "report", "veto"))
+    ap.add_argument("--load-check", default="report", choices=LOAD_CHECKS,
+                    help="report (default): the grid's detection; the command's default "
+                         "decides which loops are sticky, and so widened")
     args = ap.parse_args()
     os.nice(10)
     out = Path(args.out)
