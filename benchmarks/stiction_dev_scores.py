@@ -7,10 +7,12 @@ Every loop of LOOPS/raw with LOOPS/labels.csv, identified by the grid alone
 a loop the grid does not find sticky, and the refinement can only raise a
 detected loop's) with ``load_check="report"``, so that each loop gets both the
 score and the score under the drifting-load model
-(:mod:`mdfpyomo.loopid.load_score`).  Prints the AUC of the score, of
-min(score, score_load) (the ``veto``) and of stick1_index, and the detections
-at each threshold; writes OUT/dev_scores.csv.  At most ``--workers`` (2)
-processes at nice 10.
+(:mod:`mdfpyomo.loopid.load_score`) and ``bic_noise``.  Prints the AUC of the
+score, of min(score, score_load) (the ``veto``), of the default rule's score
+(``load_check="select"``: score_load where bic_noise < 0, else the veto's) and
+of stick1_index, and the detections at the thresholds of each (the grid's 6 /
+10 for the first, ``IdentConfig.threshold_load*`` for the other two); writes
+OUT/dev_scores.csv.  At most ``--workers`` (2) processes at nice 10.
 """
 
 from __future__ import annotations
@@ -74,8 +76,11 @@ def main() -> None:
           f"{auc(df.score_select, df.sticky):.3f}, stick1_index "
           f"{auc(df.stick1_index, df.sticky):.3f} on {len(df)} loops; load model chosen on "
           f"{int((df.bic_noise < 0).sum())}")
+    by_load = IdentConfig(load_check="select")
     for col in ("score", "score_veto", "score_select"):
-        hit = df[col] > df.threshold.fillna(CFG.threshold)
+        cfg = CFG if col == "score" else by_load
+        thr = df.process.fillna("fopdt").map(cfg.threshold_of)
+        hit = df[col] > thr
         print(f"{col}: sticky detected {int((hit & (df.sticky == 1)).sum())}/"
               f"{int((df.sticky == 1).sum())}, clean flagged {int((hit & (df.sticky == 0)).sum())}/"
               f"{int((df.sticky == 0).sum())}; lowest sticky "

@@ -600,9 +600,14 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
         fitter, prof, res = identify_as(kind)
     if res.noise_model == "load":
         # the drifting-load model's answer (load_check="select"): the refinement and the
-        # widening below are the grid model's; He's model is fitted under this one
+        # Newey-West widening below are the grid model's; He's model is fitted under
+        # this one
         if cfg.two_parameter and res.sticky:
             res = _two_parameter(res, fitter, span, cfg, res.load_fit)
+        if cfg.hac:
+            # the spread between the log's blocks (intervals.py, on the grid's profile:
+            # a spread in ratios) widens this interval too
+            intervals.widen(res, prof, fitter, span, cfg.level)
         _describe_disturbance(res, fitter, cfg, omega, log.ts)
         res.wall_s = time.perf_counter() - t0
         return res
