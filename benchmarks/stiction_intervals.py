@@ -82,7 +82,15 @@ def one(path: Path, cfg: IdentConfig) -> dict:
 
     def record(res, prof, fitter, span, level, **kw):
         kept.update(prof=prof, fitter=fitter, span=span, nw=(res.f_s_lo, res.f_s_hi),
-                    profile=(res.f_s_lo_profile, res.f_s_hi_profile))
+                    profile=(res.f_s_lo_profile, res.f_s_hi_profile), f_s=res.f_s)
+        if kw.get("load_fit") is not None:
+            # the drifting-load model gave f_s: its own profile is the one split, and
+            # the grid's, scaled to its f_s, is kept as the variant "grid_blocks"
+            lo, hi, _ = intervals.block_interval(prof, fitter, level)
+            f_ref = min(prof, key=lambda f: prof[f][0])
+            kept["grid_blocks"] = (lo * res.f_s / f_ref, hi * res.f_s / f_ref)
+            kept["prof"], kept["fitter"] = intervals.load_model_profile(kw["load_fit"], prof,
+                                                                        fitter)
         t = time.process_time()
         widen(res, prof, fitter, span, level, **kw)
         kept["widen_cpu_s"] = time.process_time() - t
@@ -101,8 +109,11 @@ def one(path: Path, cfg: IdentConfig) -> dict:
         return row
     prof, fitter, span = kept["prof"], kept["fitter"], kept["span"]
     nw_lo, nw_hi = kept["nw"]
-    # the blocks' bands are model (1)'s; He's f_s scales them (intervals.widen)
-    scale = 100.0 / span * (r.f_s / r.f_s_model1 if r.f_s_model1 > 0 else 1.0)
+    # the blocks' interval is a spread in ratios about the split profile's minimiser
+    # (intervals.widen): He's f_s scales it
+    f_ref = min(prof, key=lambda f: prof[f][0])
+    scale = 100.0 / span * (kept["f_s"] / (100.0 * f_ref / span) if f_ref > 0 else 1.0)
+    row["noise_model"] = getattr(r, "noise_model", "")
     row.update({"widen_cpu_s": kept.get("widen_cpu_s", math.nan),
                 "profile_lo": kept["profile"][0], "profile_hi": kept["profile"][1],
                 "nw_lo": nw_lo, "nw_hi": nw_hi})
@@ -112,12 +123,18 @@ def one(path: Path, cfg: IdentConfig) -> dict:
         row[f"{name}_hi"] = max(nw_hi, hi * scale) if math.isfinite(hi) else (
             math.inf if hi == math.inf else nw_hi)
 
+    if "grid_blocks" in kept:
+        lo, hi = kept["grid_blocks"]
+        row["grid_blocks_lo"] = min(nw_lo, 100 * lo / span)
+        row["grid_blocks_hi"] = max(nw_hi, 100 * hi / span)
     for B in (3, 5, 8):
         lo, hi, f_b = intervals.block_interval(prof, fitter, cfg.level, B)
         put(f"blocks{B}", lo, hi)
         if B == intervals.BLOCKS:
             row["f_b"] = " ".join(f"{100 * f / span:.3g}" for f in f_b)
     for m in ("jackknife", "refit"):
+        if m == "refit" and not hasattr(fitter, "cfg"):     # the load model: no refit
+            continue
         t = time.process_time()
         lo, hi, _ = intervals.block_interval(prof, fitter, cfg.level, intervals.BLOCKS, m)
         put(m, lo, hi)
@@ -125,10 +142,12 @@ def one(path: Path, cfg: IdentConfig) -> dict:
     for b in (0.1, 0.5, 1.0):
         lo, hi = fixed_b_interval(prof, fitter, b)
         put(f"fixedb{b:g}", lo, hi)
+    if "grid_blocks_lo" not in row:     # the grid's model gave f_s: the same
+        row["grid_blocks_lo"], row["grid_blocks_hi"] = row["shipped_lo"], row["shipped_hi"]
     return row
 
 
-VARIANTS = ("profile", "nw", "shipped", "blocks3", "blocks5", "blocks8", "jackknife", "refit",
+VARIANTS = ("profile", "nw", "shipped", "grid_blocks", "blocks3", "blocks5", "blocks8", "jackknife", "refit",
             "fixedb0.1", "fixedb0.5", "fixedb1")
 
 
@@ -137,6 +156,8 @@ def table(df: pd.DataFrame, target: pd.Series, what: str) -> str:
             f"{'infinite':>8s}")
     lines = [head]
     for v in VARIANTS:
+        if f"{v}_lo" not in df:
+            continue
         lo, hi = df[f"{v}_lo"].astype(float), df[f"{v}_hi"].astype(float)
         held = int(((lo <= target) & (target <= hi)).sum())
         lines.append(f"{v:10s} {held:>4d}/{len(df):<3d} {float(np.median(hi - lo)):15.3g} "

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from mdfpyomo.loopid.identify import IdentConfig, _Fitter, _from_profile, profile_fs
-from mdfpyomo.loopid.intervals import block_interval, block_sse, widen
+from mdfpyomo.loopid.intervals import (
+    block_interval,
+    block_sse,
+    load_model_profile,
+    widen,
+)
+from mdfpyomo.loopid.load_score import load_fit
 from mdfpyomo.loopid.model import response, stick_slip
 
 #: A small grid: the tests check the blocks, not the grid's resolution.
@@ -85,3 +91,14 @@ def test_widen_never_narrows_and_leaves_a_linear_valve_alone(changed_valve):
     res.f_s_lo, res.f_s_hi = before
     widen(res, prof, fitter, 100.0, CFG.level)
     assert (res.f_s_lo, res.f_s_hi) == before
+
+
+def test_the_load_model_is_split_by_block_as_it_sums(changed_valve):
+    prof, fitter = changed_valve
+    lf = load_fit(fitter, prof, "fopdt", CFG, 0.0)
+    lprof, lfit = load_model_profile(lf, prof, fitter)
+    fs, S = block_sse(lprof, lfit)
+    # the residuals that the blocks split add up to the drifting-load model's SSE_a
+    np.testing.assert_allclose(S.sum(axis=0), [lf.profile[f] for f in fs], rtol=1e-7)
+    lo, hi, f_b = block_interval(lprof, lfit)
+    assert lo <= min(lprof, key=lambda f: lprof[f][0]) * 1.5 and hi > lo and len(f_b) == 5

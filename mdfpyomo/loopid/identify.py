@@ -605,9 +605,9 @@ def identify(log: LoopLog, cfg: IdentConfig = IdentConfig()) -> Identification:
         if cfg.two_parameter and res.sticky:
             res = _two_parameter(res, fitter, span, cfg, res.load_fit)
         if cfg.hac:
-            # the spread between the log's blocks (intervals.py, on the grid's profile:
-            # a spread in ratios) widens this interval too
-            intervals.widen(res, prof, fitter, span, cfg.level)
+            # the spread between the log's blocks (intervals.py, on this model's own
+            # profile) widens this interval too
+            intervals.widen(res, prof, fitter, span, cfg.level, load_fit=res.load_fit)
         _describe_disturbance(res, fitter, cfg, omega, log.ts)
         res.wall_s = time.perf_counter() - t0
         return res

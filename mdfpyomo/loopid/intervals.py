@@ -40,6 +40,13 @@ Two variants, measured against it in docs/stiction-id.md and not the default:
 - ``method="refit"``: each block's band with the process refitted on the
   block alone (the whole log's lag and dead time held), f_b = argmin_f SSE_b(f).
 
+Where the drifting-load model (:mod:`mdfpyomo.loopid.load_score`) gives the loop's
+f_s, the blocks split that model's profile SSE_a(f) the same way, with e_f(k)
+the whitened residuals of its best noise configuration and (lag, d) at f
+(``widen(..., load_fit=)``).  Where another band than the split profile's
+minimiser f^ is reported (He's f_s), the interval, a spread in ratios, is
+scaled by f_s / f^.
+
 The default costs one residual series per profile point (no fit): about
 0.1-0.2 s of CPU on a 751-sample log, on a loop found sticky only.
 """
@@ -52,6 +59,8 @@ import math
 
 import numpy as np
 from scipy.stats import t as student_t
+
+from mdfpyomo.loopid.kind import SKIP, whiten
 
 #: Blocks a log is cut into (chosen before looking at the development logs:
 #: 150 samples of a 751-sample log, the MILP window's length; docs/stiction-id.md).
@@ -147,33 +156,81 @@ def block_interval(prof: dict, fitter, level: float = 0.95, blocks: int = BLOCKS
 
 
 def widen(res, prof: dict, fitter, span: float, level: float = 0.95,
-          blocks: int = BLOCKS) -> None:
+          blocks: int = BLOCKS, load_fit=None) -> None:
     """Widen a sticky loop's reported interval to hold :func:`block_interval`'s.
 
     Parameters
     ----------
     res : the loop's :class:`mdfpyomo.loopid.identify.Identification` (f_s, f_s_lo,
         f_s_hi in % of span; changed in place).  Left alone unless ``res.sticky``.
-    prof, fitter : the model (1) profile of the whole log and its inner fit.
+    prof, fitter : the grid's model (1) profile of the whole log and its inner fit.
     span : OP span, OP units.
     level : confidence level.
     blocks : B.
+    load_fit : the drifting-load model's fit (:class:`mdfpyomo.loopid.load_score.LoadFit`)
+        where it gave the loop's f_s: the blocks then split its own profile
+        (:func:`load_model_profile`) instead of the grid's.
 
-    Where He's model replaced model (1) (``res.f_s`` is He's band), the blocks'
-    interval, a spread in ratios, is scaled by f_s / f_s_model1: the blocks' bands
-    are model (1)'s.  A note names the blocks' bands.
+    The blocks' interval is a spread in ratios about the minimiser f^ of the
+    profile they split, so it is scaled by f_s / f^: where He's model replaced
+    model (1) (``res.f_s`` is He's band), and where the blocks split the grid's
+    profile while another model gave f_s.  A note names the blocks' bands.
     """
-    f1 = getattr(res, "f_s_model1", res.f_s)
-    if not res.sticky or not (f1 > 0 and math.isfinite(f1)) or not math.isfinite(res.f_s):
+    if load_fit is not None:
+        prof, fitter = load_model_profile(load_fit, prof, fitter)
+    f_ref = min(prof, key=lambda f: prof[f][0])
+    if not res.sticky or not (f_ref > 0 and math.isfinite(res.f_s) and res.f_s > 0):
         return
     lo, hi, f_b = block_interval(prof, fitter, level, blocks)
     if not len(f_b):
         return
-    scale = 100.0 / span * res.f_s / f1
+    scale = res.f_s / f_ref
     res.f_s_lo = min(res.f_s_lo, lo * scale)
     res.f_s_hi = max(res.f_s_hi, hi * scale)
     res.notes.append("f_s of the log's blocks " + ", ".join(f"{100 * f / span:.3g}" for f in f_b)
                      + " % (model (1); interval over blocks)")
+
+
+class _LoadModelResiduals:
+    """The drifting-load model (:mod:`mdfpyomo.loopid.load_score`) as an inner fit:
+    ``residuals(p)`` the whitened residuals of its best (noise configuration, lag, d)
+    for the positions of p, as its SSE_a sums them."""
+
+    def __init__(self, load_fit, fitter):
+        self.model, self.fitter, self.n = load_fit.model, fitter, int(load_fit.n)
+
+    def positions(self, f_s: float, s0: float, f_d: float = 0.0) -> np.ndarray:
+        return self.fitter.positions(f_s, s0, f_d)
+
+    def residuals(self, p: dict) -> np.ndarray:
+        lp = self.model
+        z = lp._z(self.positions(p["f_s"], p["s0"], p.get("f_d", 0.0)))
+        best = None
+        for nz in lp.configs:
+            q, yp = lp._projector(nz)
+            zw = whiten(z, *nz)[SKIP:]
+            zp = zw - q @ (q.T @ zw)
+            zz = np.einsum("nj,nj->j", zp, zp)
+            zy = zp.T @ yp
+            ok = zz > 1e-12 * max(float(zz.max()), 1e-300)
+            gain = np.where(ok, zy ** 2 / np.where(ok, zz, 1.0), 0.0)
+            j = int(np.argmax(gain))
+            sse = float(yp @ yp - gain[j])
+            if best is None or sse < best[0]:
+                e = yp - zp[:, j] * (zy[j] / zz[j]) if ok[j] else yp
+                best = (sse, e)
+        return best[1]
+
+
+def load_model_profile(load_fit, prof: dict, fitter) -> tuple[dict, object]:
+    """(profile, inner fit) of the drifting-load model for :func:`block_sse`.
+
+    The profile is ``load_fit.profile`` (f_s -> SSE_a) at the start positions the
+    grid chose (as :func:`mdfpyomo.loopid.load_score.load_fit` plays them).
+    """
+    out = {f: (float(sse), {"f_s": f, "s0": prof[f][1]["s0"] if f > 0 else 0.0})
+           for f, sse in load_fit.profile.items() if f in prof}
+    return out, _LoadModelResiduals(load_fit, fitter)
 
 
 def refit_bands(prof: dict, fitter, fs: np.ndarray, blocks: int) -> np.ndarray:
