@@ -36,9 +36,9 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mdfpyomo.estimation.hac import fixed_b_critical, long_run_sum
+from mdfpyomo.estimation.hac import fixed_b_critical
 from mdfpyomo.loopid import intervals
-from mdfpyomo.loopid.identify import LOAD_CHECKS, IdentConfig, identify
+from mdfpyomo.loopid.identify import LOAD_CHECKS, IdentConfig, hac_interval, identify
 from mdfpyomo.loopid.reader import read_loop
 from mdfpyomo.loopid.synthetic import (
     SCENARIOS,
@@ -53,25 +53,7 @@ CELLS = ((1.0, 0.2), (3.0, 0.2), (2.0, 0.05))
 
 def fixed_b_interval(prof: dict, fitter, b: float) -> tuple[float, float]:
     """The Newey-West interval of identify.hac_interval with bandwidth b N and c(b)^2."""
-    crit = fixed_b_critical(b) ** 2
-    fs = np.array(sorted(prof))
-    sse = np.array([prof[f][0] for f in fs])
-    ib = int(np.argmin(sse))
-    e_best = fitter.residuals(prof[fs[ib]][1])
-    n = len(e_best)
-
-    def rejected(j: int) -> bool:
-        lr = n * math.log(max(sse[j], 1e-300) / max(sse[ib], 1e-300))
-        if lr <= crit:
-            return False
-        d = fitter.residuals(prof[fs[j]][1]) ** 2 - e_best ** 2
-        dc = (d - d.mean())[:, None]
-        v0 = float(dc[:, 0] @ dc[:, 0])
-        return v0 <= 0 or lr / max(float(long_run_sum(dc, int(b * n))[0, 0]) / v0, 1.0) > crit
-
-    lo = next((fs[j] for j in range(ib - 1, -1, -1) if fs[j] > 0 and rejected(j)),
-              fs[fs > 0][0])
-    hi = next((fs[j] for j in range(ib + 1, len(fs)) if rejected(j)), math.inf)
+    lo, hi = hac_interval(prof, fitter, 0.95, bandwidth_fraction=b, crit=fixed_b_critical(b) ** 2)
     return float(lo), float(hi)
 
 

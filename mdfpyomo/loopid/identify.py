@@ -731,7 +731,8 @@ def _widen(res: Identification, prof: dict, fitter: _Fitter, span: float,
     res.f_s_hi = max(res.f_s_hi, 100 * hi / span)
 
 
-def hac_interval(prof: dict, fitter, level: float) -> tuple[float, float]:
+def hac_interval(prof: dict, fitter, level: float, *, bandwidth_fraction: float | None = None,
+                 crit: float | None = None) -> tuple[float, float]:
     """The profile interval with the likelihood ratio deflated by the residuals' persistence.
 
     For each f_s of the profile, outward from its minimiser f^, the loss
@@ -747,11 +748,15 @@ def hac_interval(prof: dict, fitter, level: float) -> tuple[float, float]:
 
         N ln(SSE(f) / SSE_min) / phi(f) <= chi2_1(level).
 
+    ``bandwidth_fraction`` b and ``crit`` replace Andrews' bandwidth by
+    b N samples and chi2_1(level) by another critical value (a fixed-b
+    comparison, ``benchmarks/stiction_intervals.py``).
+
     Returns
     -------
     (lo, hi); the smallest f_s > 0 of the profile / inf where it never crosses.
     """
-    crit = chi2.ppf(level, 1)
+    crit = chi2.ppf(level, 1) if crit is None else crit
     fs = np.array(sorted(prof))
     sse = np.array([prof[f][0] for f in fs])
     ib = int(np.argmin(sse))
@@ -767,7 +772,8 @@ def hac_interval(prof: dict, fitter, level: float) -> tuple[float, float]:
         v0 = float(dc[:, 0] @ dc[:, 0])
         if v0 <= 0:
             return True
-        phi = float(long_run_sum(dc, andrews_bandwidth(dc))[0, 0]) / v0
+        bw = andrews_bandwidth(dc) if bandwidth_fraction is None else int(bandwidth_fraction * n)
+        phi = float(long_run_sum(dc, bw)[0, 0]) / v0
         return lr / max(phi, 1.0) > crit
 
     lo = fs[fs > 0][0]

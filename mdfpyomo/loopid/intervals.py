@@ -60,7 +60,6 @@ import math
 import numpy as np
 from scipy.stats import t as student_t
 
-from mdfpyomo.loopid.kind import SKIP, whiten
 
 #: Blocks a log is cut into (chosen before looking at the development logs:
 #: 150 samples of a 751-sample log, the MILP window's length; docs/stiction-id.md).
@@ -203,23 +202,7 @@ class _LoadModelResiduals:
         return self.fitter.positions(f_s, s0, f_d)
 
     def residuals(self, p: dict) -> np.ndarray:
-        lp = self.model
-        z = lp._z(self.positions(p["f_s"], p["s0"], p.get("f_d", 0.0)))
-        best = None
-        for nz in lp.configs:
-            q, yp = lp._projector(nz)
-            zw = whiten(z, *nz)[SKIP:]
-            zp = zw - q @ (q.T @ zw)
-            zz = np.einsum("nj,nj->j", zp, zp)
-            zy = zp.T @ yp
-            ok = zz > 1e-12 * max(float(zz.max()), 1e-300)
-            gain = np.where(ok, zy ** 2 / np.where(ok, zz, 1.0), 0.0)
-            j = int(np.argmax(gain))
-            sse = float(yp @ yp - gain[j])
-            if best is None or sse < best[0]:
-                e = yp - zp[:, j] * (zy[j] / zz[j]) if ok[j] else yp
-                best = (sse, e)
-        return best[1]
+        return self.model.residuals(self.positions(p["f_s"], p["s0"], p.get("f_d", 0.0)))
 
 
 def load_model_profile(load_fit, prof: dict, fitter) -> tuple[dict, object]:

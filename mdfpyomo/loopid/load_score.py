@@ -94,20 +94,33 @@ class LoadProfile:
                 cols.append(np.concatenate([np.full(d, z0[0]), z0[:n - d]]) if d else z0)
         return np.column_stack(cols)
 
+    def _config_fit(self, z: np.ndarray, nz, residuals: bool = False):
+        """The best (lag, d) column of ``z`` under noise configuration ``nz``:
+        its whitened SSE, and with ``residuals`` the whitened residuals too."""
+        q, yp = self._projector(nz)
+        zw = whiten(z, *nz)[SKIP:]
+        zp = zw - q @ (q.T @ zw)
+        zz = np.einsum("nj,nj->j", zp, zp)
+        zy = zp.T @ yp
+        ok = zz > 1e-12 * max(float(zz.max()), 1e-300)
+        gain = np.where(ok, zy ** 2 / np.where(ok, zz, 1.0), 0.0)
+        j = int(np.argmax(gain))
+        sse = float(yp @ yp - gain[j])
+        if not residuals:
+            return sse
+        return sse, (yp - zp[:, j] * (zy[j] / zz[j]) if ok[j] else yp)
+
     def sse_by_config(self, x: np.ndarray, configs) -> dict:
         """{config: min over (lag, d) of the whitened SSE} for the positions ``x``."""
         z = self._z(x)
-        out = {}
-        for nz in configs:
-            q, yp = self._projector(nz)
-            zw = whiten(z, *nz)[SKIP:]
-            zp = zw - q @ (q.T @ zw)
-            zz = np.einsum("nj,nj->j", zp, zp)
-            zy = zp.T @ yp
-            ok = zz > 1e-12 * max(float(zz.max()), 1e-300)
-            gain = np.where(ok, zy ** 2 / np.where(ok, zz, 1.0), 0.0)
-            out[nz] = float(yp @ yp - gain.max())
-        return out
+        return {nz: self._config_fit(z, nz) for nz in configs}
+
+    def residuals(self, x: np.ndarray) -> np.ndarray:
+        """The whitened residuals of the best (noise configuration, lag, d) for the
+        positions ``x``, as the SSE of :meth:`sse_by_config` sums them."""
+        z = self._z(x)
+        return min((self._config_fit(z, nz, residuals=True) for nz in self.configs),
+                   key=lambda fit: fit[0])[1]
 
     def choose_configs(self, xs) -> list:
         """The best CONFIGS_PER_SIDE noise configurations of each sequence in ``xs``."""
