@@ -141,7 +141,7 @@ def test_loop_refuses_a_bad_fit_report_in_one_line(tmp_path, capsys):
 
 def test_without_the_fit_prior_tau_walks_as_before():
     p = load_parameters(DEFAULT_CONTROLLER_PARAMS)
-    assert MHE(p, MHEConfig(N=4)).walk["tau"] == 0.4
+    assert MHE(p, MHEConfig(N=4)).walk["tau"] == 0.45
     assert MHE(p, MHEConfig(N=4, fit_report=None)).walk["tau"] == 1.0
     nominal = MHE(load_parameters(), MHEConfig(N=4))     # another model: no priors
     assert nominal.priors == {} and nominal.walk["tau"] == 1.0

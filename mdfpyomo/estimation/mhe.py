@@ -30,7 +30,7 @@ is pinned by it), and it reacts within the cyclone lag, while gamma1 is
 constant over the window.  ``"paper"`` estimates the paper's set (X0,
 gamma1, K_f, K_T) alone, X_bias held at 0.
 
-The default also estimates the cyclone lag tau (a random walk of 0.4 s per
+The default also estimates the cyclone lag tau (a random walk of 0.45 s per
 execution): the loop is robust only if the controller's lag follows the
 plant's (docs/closed-loop.md, "Robustness"); a fit gives tau with an
 interval and across logs it spreads by a third.  ``MHEConfig.named("paper")``
@@ -121,7 +121,7 @@ class MHEConfig:
     walk_without_prior : random-walk deviations that replace ``sigma_theta``'s
         for a parameter without the fit's prior (no report, a report that
         does not describe the parameters, or not in it): tau 1.0 s, the walk
-        tuned before the priors; with its prior tau walks 0.4 s.
+        tuned before the priors; with its prior tau walks 0.45 s.
 
     The parameters estimated are those named in ``sigma_theta``: by default
     gamma1, K_f and K_T (the paper's); ``("tau", s)`` adds the cyclone lag
@@ -132,7 +132,7 @@ class MHEConfig:
     sigma_y: tuple = tuple(MEASUREMENT_NOISE_STD.items())
     sigma_T_t: float = 0.4
     sigma_X_f: float = 0.2
-    sigma_theta: tuple = (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003), ("tau", 0.4))
+    sigma_theta: tuple = (("gamma1", 0.001), ("K_f", 0.2), ("K_T", 0.003), ("tau", 0.45))
     sigma_X0: float = 0.1
     sigma_dX0: float = 0.2
     max_cpu_time: float = 4.0
