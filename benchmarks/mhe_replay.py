@@ -3,14 +3,21 @@
 A run's ``timeseries.csv`` holds what its MHE read; replaying it through
 another estimator or another controller model costs one MHE per sample
 (about 10-25 s of CPU per 1800 s run, against ~30-50 s for the closed loop)
-and, with the run's own settings, reproduces its estimates to the digit.
+and, with the run's own settings, reproduces a step-test run's estimates
+(X0_hat within 2e-8 over 1800 s of Table I's mpc-windup seed 0). On the noise
+tests it does not quite: the replay starts the MHE at the first row's
+disturbances, the loop at the plant's own start, and the difference stays in
+the arrival cost (up to 0.11 point of X0_hat over Table II-paper's perfect
+seed 0; its samples at tau's bound were the run's, 11).
 The closed loop is not re-run: the flaps stay those the run's controller
 moved, so a replay answers "what would this estimator read on the same
 data", not "what would the loop do".
 
-For each run: X0_hat - X0_true at the last sample of each window (the
-scenario's events split the run, as ``mdfpyomo.estimation.estimate_checks``
-does), the range of tau_hat and gamma1_hat, and the CPU time.
+For each run, the judged estimator checks of
+``mdfpyomo.estimation.estimate_checks`` on the replayed estimates: X0_hat - X0_true
+at the last sample of each window (the scenario's events split the run), the
+range of tau_hat and the samples at one of the replayed MHE's bounds; then the
+range of gamma1_hat and the CPU time.
 
 Run::
 
@@ -30,12 +37,12 @@ import json
 import time
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 
-from mdfpyomo.estimation.estimate_checks import X0_TOLERANCE, window_ends
+from mdfpyomo.estimation.estimate_checks import ESTIMATE_COLUMNS, X0_TOLERANCE, check_timeseries
 from mdfpyomo.estimation.identifiability import replay
 from mdfpyomo.estimation.mhe import MHEConfig
+from mdfpyomo.estimation.priors import read_fit_priors
 from mdfpyomo.parameters import DEFAULT_CONTROLLER_PARAMS, load_parameters
 
 
@@ -48,22 +55,27 @@ def config_field(text: str) -> tuple[str, float]:
     return name, float(value)
 
 
-def replay_run(folder: Path, params, cfg: MHEConfig) -> dict:
-    """X0 errors at the window ends of one run replayed through ``cfg``."""
+def replay_run(folder: Path, params, cfg: MHEConfig) -> tuple:
+    """The estimator checks of one run replayed through ``cfg``: (RunCheck, gamma1 range, CPU s).
+
+    The replayed estimates go through the judged checks themselves
+    (``estimate_checks.check_timeseries``), with the bounds of the replayed MHE and
+    the tau of its fit report.
+    """
     ts = pd.read_csv(folder / "timeseries.csv")
     events = json.loads((folder / "metrics.json").read_text()).get("events_s", [])
     cpu = time.process_time()
-    rows = [{"time_s": t, **{n: r.estimates.get(n, np.nan) for n in ("X0", "tau", "gamma1")}}
-            for t, _, r in replay(ts, params, cfg)]
+    rows = []
+    for t, mhe, r in replay(ts, params, cfg):
+        rows.append({"time_s": t, **{ESTIMATE_COLUMNS.get(n, f"{n}_hat"): v
+                                     for n, v in r.estimates.items()}})
     cpu = time.process_time() - cpu
-    est = pd.DataFrame(rows).set_index("time_s")
-    truth = ts.set_index("time_s")["X0_true"]
-    ends = window_ends(ts["time_s"].to_numpy(float), events)
-    errors = [float(est.loc[t, "X0"] - truth.loc[t]) for t in ends]
-    return {"run": str(folder), "x0_errors": errors,
-            "x0_ok": all(abs(e) <= X0_TOLERANCE for e in errors),
-            "tau": (float(est.tau.min()), float(est.tau.max())),
-            "gamma1": (float(est.gamma1.min()), float(est.gamma1.max())), "cpu_s": cpu}
+    est = pd.DataFrame(rows)
+    est["X0_true"] = ts["X0_true"].to_numpy()
+    tau_fit = (read_fit_priors(cfg.fit_report)["tau"].value if cfg.fit_report
+               else params.dryer.tau)
+    check = check_timeseries(est, events, mhe.bounds, tau_fit, name=str(folder))
+    return check, (float(est.gamma1_hat.min()), float(est.gamma1_hat.max())), cpu
 
 
 def main(argv=None) -> int:
@@ -81,13 +93,14 @@ def main(argv=None) -> int:
     cfg = dataclasses.replace(MHEConfig(), **fields)
     params = load_parameters(args.params)
     print(f"| run | X0_hat - X0 at the window ends | all within {X0_TOLERANCE:g} | tau_hat s "
-          "| gamma1_hat | CPU s |")
-    print("|---|---|---|---|---|---|")
+          "| samples at a bound | gamma1_hat | CPU s |")
+    print("|---|---|---|---|---|---|---|")
     for folder in map(Path, args.runs):
-        r = replay_run(folder, params, cfg)
-        print(f"| {r['run']} | {' '.join(f'{e:+.2f}' for e in r['x0_errors'])} | {r['x0_ok']} "
-              f"| {r['tau'][0]:.1f}..{r['tau'][1]:.1f} | {r['gamma1'][0]:.4f}..{r['gamma1'][1]:.4f} "
-              f"| {r['cpu_s']:.1f} |", flush=True)
+        c, g, cpu = replay_run(folder, params, cfg)
+        at = ", ".join(f"{n} {k}" for n, k in c.at_bound.items() if k) or "none"
+        print(f"| {c.run} | {' '.join(f'{e:+.2f}' for e in c.x0_errors)} | {c.x0_ok} "
+              f"| {c.tau_min:.1f}..{c.tau_max:.1f} | {at} | {g[0]:.4f}..{g[1]:.4f} "
+              f"| {cpu:.1f} |", flush=True)
     return 0
 
 
