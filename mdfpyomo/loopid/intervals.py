@@ -137,12 +137,8 @@ def block_interval(prof: dict, fitter, level: float = 0.95, blocks: int = BLOCKS
     if nb < 2:
         return math.nan, math.nan, np.empty(0)
     t = float(student_t.ppf(0.5 + level / 2, nb - 1))
-    if method == "blocks":
-        f_b = fs[np.argmin(S, axis=1)]
-        lb = np.log(f_b)
-        centre, half = lb.mean(), t * lb.std(ddof=1) / math.sqrt(nb)
-    elif method == "refit":
-        f_b = refit_bands(prof, fitter, fs, nb)
+    if method in ("blocks", "refit"):
+        f_b = fs[np.argmin(S, axis=1)] if method == "blocks" else refit_bands(prof, fitter, fs, nb)
         lb = np.log(f_b)
         centre, half = lb.mean(), t * lb.std(ddof=1) / math.sqrt(nb)
     else:
@@ -175,10 +171,12 @@ def widen(res, prof: dict, fitter, span: float, level: float = 0.95,
     model (1) (``res.f_s`` is He's band), and where the blocks split the grid's
     profile while another model gave f_s.  A note names the blocks' bands.
     """
+    if not (res.sticky and math.isfinite(res.f_s) and res.f_s > 0):
+        return
     if load_fit is not None:
         prof, fitter = load_model_profile(load_fit, prof, fitter)
     f_ref = min(prof, key=lambda f: prof[f][0])
-    if not res.sticky or not (f_ref > 0 and math.isfinite(res.f_s) and res.f_s > 0):
+    if not f_ref > 0:
         return
     lo, hi, f_b = block_interval(prof, fitter, level, blocks)
     if not len(f_b):
